@@ -290,6 +290,64 @@ def test_broad_phase_never_drops_a_pair_within_reach():
                 assert got[k] == pytest.approx(want[k], abs=1e-9)
 
 
+def test_motion_bound_of_every_pair_holds():
+    """|d(q') − d(q)| ≤ Σ_j L_pair,j |q'_j − q_j| (the distance cache's skip rule) for every pair,
+    for small and large joint moves, on both geometry sets."""
+    robot, scene = _full_scene()
+    L = scene._lipschitz
+    assert L is not None and L.shape == (len(scene.pairs), robot.n) and np.all(L >= 0)
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(40):
+        q = rng.uniform(robot.lower, robot.upper) * 0.7
+        q2 = np.clip(q + rng.normal(0.0, rng.choice([0.01, 0.1, 0.5]), robot.n), robot.lower, robot.upper)
+        pairs = list(zip(scene._pairs_a.tolist(), scene._pairs_b.tolist(), strict=True))
+        for exact in (False, True):
+            scene.update(q)
+            d1 = [scene._pair_distance(a, b, exact).distance for a, b in pairs]
+            scene.update(q2)
+            d2 = [scene._pair_distance(a, b, exact).distance for a, b in pairs]
+            bound = L @ np.abs(q2 - q)
+            for k, (x, y) in enumerate(zip(d1, d2, strict=True)):
+                if x > 0 and y > 0:  # BVH penetrations report 0, not a depth
+                    assert abs(y - x) <= bound[k] + 1e-6
+                    worst = max(worst, abs(y - x) / max(bound[k], 1e-12))
+    assert worst > 0.2  # the bound is not vacuous: some pair moves by a good share of it
+
+
+def test_distance_cache_is_exact_along_small_steps_and_saves_queries():
+    """Along a walk of small joint steps (as the integrator makes) the cached query returns exactly
+    the pairs and distances of an uncached one, with fewer fcl queries."""
+    robot, scene = _full_scene()
+    _, fresh = _full_scene()
+    counts = {"cached": 0, "fresh": 0}
+
+    def counting(sc, key):
+        inner = sc._pair_distance
+
+        def wrapped(i, j, exact):
+            counts[key] += 1
+            return inner(i, j, exact)
+        sc._pair_distance = wrapped
+
+    counting(scene, "cached")
+    counting(fresh, "fresh")
+    rng = np.random.default_rng(4)
+    q = 0.5 * (robot.lower + robot.upper) + np.array([0.3, 0.5, 0.0, 1.2, 0.0, 0.6, 0.0])
+    seen = 0
+    for _ in range(300):
+        q = np.clip(q + rng.normal(0.0, 0.01, robot.n), robot.lower, robot.upper)
+        for within in (0.06, 0.15):
+            got = [(p.a, p.b, p.distance) for p in scene.distances(q, within=within)]
+            fresh.reset_cache()
+            want = [(p.a, p.b, p.distance) for p in fresh.distances(q, within=within)]
+            assert [g[:2] for g in got] == [w[:2] for w in want]
+            np.testing.assert_allclose([g[2] for g in got], [w[2] for w in want], atol=1e-12)
+            seen += len(got)
+    assert seen > 100  # the walk does come near things
+    assert counts["cached"] < 0.7 * counts["fresh"]
+
+
 def test_hull_distance_is_conservative_and_exact_uses_the_triangles():
     robot = pa10()
     last = AttachedBody("last", make_last(), LAST_MOUNT, process=True)

@@ -86,6 +86,8 @@ __all__ = [
     "load_mesh",
 ]
 
+_CACHE_SLACK = 1e-6  # m: GJK tolerance allowance of the distance cache
+
 _KIND_WORDS = {"link": "link", "attached": "held body", "obstacle": "obstacle", "fixed": "fixed body"}
 
 
@@ -248,6 +250,8 @@ class CollisionScene:
         self._pairs_a = np.zeros(0, dtype=int)
         self._pairs_b = np.zeros(0, dtype=int)
         self._q: np.ndarray | None = None
+        self._ql: list[float] | None = None
+        self._bounds_at: np.ndarray | None = None
         self._req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
     # -- construction --------------------------------------------------------------------
@@ -340,6 +344,7 @@ class CollisionScene:
                 if b.exact is not b.fast:
                     b.exact.setTransform(fcl.Transform(pose.rotation, pose.translation))
         self._make_pairs({frozenset(p) for p in allowed_pairs})
+        self._make_motion_bounds()
         return self
 
     def _link_body(self, go: pin.GeometryObject, name: str, urdf: Path, source) -> _Body:
@@ -489,7 +494,65 @@ class CollisionScene:
         ]).reshape(len(bodies), 3)
         self._world = np.array([b.offset.homogeneous if b.joint == 0 else np.eye(4) for b in bodies])
         self._base_h = self.robot.base.homogeneous
+        self._base_R, self._base_t = self.robot.base.rotation.copy(), self.robot.base.translation.copy()
         self._placed: set[tuple[int, bool]] = set()
+
+    def _make_motion_bounds(self) -> None:
+        """Per pair, how fast its distance can change with each joint (m/rad), for the distance cache.
+
+        Let C be the deepest joint moving both bodies of a pair. The distance is invariant under
+        C's motion, and in C's link frame a point of body a moves only with the joints between C
+        and a. For a revolute joint j a point at distance r from j's origin moves at most
+        |Δq_j| · r along the straight joint-space segment (the origin lies on the axis), and r is
+        at most the chain's reach R_j = Σ |joint offsets from j to the body's joint| + |centre
+        of the body's bounding sphere| + its radius, in every configuration. So, between two
+        configurations q and q',
+
+            |d(q') − d(q)| ≤ Σ_j L_pair,j |q'_j − q_j|,     L_pair,j = R_j,a [j moves a only] + R_j,b [j moves b only]
+
+        (m, rad). A robot with a non-revolute joint gets no bounds (the cache is off).
+        """
+        model = self.robot.model
+        n = self.robot.n
+        self._lipschitz: np.ndarray | None = None
+        revolute = all(model.joints[j].shortname().startswith("JointModelR") for j in range(1, model.njoints))
+        self._joint_mask = np.zeros((model.njoints, n), dtype=bool)  # [j, k]: joint k moves joint j's body
+        for j in range(1, model.njoints):
+            for k in model.supports[j]:
+                if k > 0:
+                    self._joint_mask[j, model.joints[k].idx_v] = True
+        self._support_cols = [np.nonzero(row)[0].tolist() for row in self._joint_mask]
+        if not revolute or model.nv != n:
+            return
+
+        def reach(body: _Body) -> np.ndarray:
+            out = np.zeros(n)
+            if body.joint == 0:
+                return out
+            chain = [k for k in model.supports[body.joint] if k > 0]
+            tip = float(np.linalg.norm(body.offset.act(body.center))) + body.radius
+            for pos, j in enumerate(chain):
+                out[model.joints[j].idx_v] = tip + sum(
+                    float(np.linalg.norm(model.jointPlacements[k].translation)) for k in chain[pos + 1:]
+                )
+            return out
+
+        reaches = [reach(b) for b in self._bodies]
+        L = np.zeros((len(self._pairs_a), n))
+        for k, (i, j) in enumerate(zip(self._pairs_a.tolist(), self._pairs_b.tolist(), strict=True)):
+            ma = self._joint_mask[self._bodies[i].joint]  # row 0 (the universe) is all False
+            mb = self._joint_mask[self._bodies[j].joint]
+            L[k] = np.where(ma & ~mb, reaches[i], 0.0) + np.where(mb & ~ma, reaches[j], 0.0)
+        self._lipschitz = L
+        self.reset_cache()
+
+    def reset_cache(self) -> None:
+        """Forget the distances remembered for skipping far pairs (see :meth:`distances`)."""
+        P, n = len(self._pairs_a), self.robot.n
+        # per geometry set: lower bound d' (m), the q' it holds at, whether fcl measured it
+        self._cache = {
+            flag: (np.full(P, np.inf), np.full((P, n), np.nan), np.zeros(P, dtype=bool)) for flag in (False, True)
+        }
 
     # -- introspection -------------------------------------------------------------------
     @property
@@ -530,20 +593,34 @@ class CollisionScene:
         broad phase.
         """
         q = np.asarray(q_r, dtype=float)
-        if self._q is not None and np.array_equal(q, self._q):
+        ql = q.tolist()
+        if ql == self._ql:
             return
         if q.shape != (self.robot.n,):
             raise ValueError(f"expected {self.robot.n} robot joint values, got shape {q.shape}")
         self.robot.update_placements(q)
+        J = self.robot.data.J
+        self._Jv, self._Jw = J[:3], J[3:]
         if len(self._moving):
             oMi = self.robot.data.oMi
             H = np.array([oMi[j].homogeneous for j in self._joints])
-            W = self._base_h @ H[self._moving_jidx] @ self._moving_offset
-            self._world[self._moving] = W
-            rot_c = np.einsum("kij,kj->ki", W[:, :3, :3], self._moving_center)
-            self._centers[self._moving] = rot_c + W[:, :3, 3]
+            self._world[self._moving] = self._base_h @ H[self._moving_jidx] @ self._moving_offset
+        self._bounds_at = None
         self._placed.clear()
         self._q = q.copy()
+        self._ql = ql
+
+    def _bounds(self) -> None:
+        """Bounding-sphere centres and sphere AABBs of the moving bodies at the current placement."""
+        if self._bounds_at is self._q or not len(self._moving):
+            return
+        W = self._world[self._moving]
+        cm = np.einsum("kij,kj->ki", W[:, :3, :3], self._moving_center) + W[:, :3, 3]
+        self._centers[self._moving] = cm
+        r = self._radius[self._moving, None]
+        self._lo[self._moving] = cm - r
+        self._hi[self._moving] = cm + r
+        self._bounds_at = self._q
 
     def _place(self, k: int, exact: bool) -> fcl.CollisionObject:
         b = self._bodies[k]
@@ -572,31 +649,62 @@ class CollisionScene:
         J are the world positional Jacobians of the nearest points on the moving bodies (eq. 20),
         ``n`` = :attr:`PairDistance.normal`.
         """
-        g = pair.normal @ self.point_jacobian(pair.joint_a, pair.point_a)
-        if pair.joint_b is not None:
-            g = g - pair.normal @ self.point_jacobian(pair.joint_b, pair.point_b)
-        return g
+        return self.distance_gradients([pair])[0]
+
+    def distance_gradients(self, pairs: Sequence[PairDistance]) -> np.ndarray:
+        """∂d_i/∂q_r of every pair's distance (m × n) at the last placement (see :meth:`distance_gradient`).
+
+        ``data.J`` (after :meth:`update`) holds every joint's world twist column [v_k; ω_k] in the
+        base frame. A point p on a body moved by joint k has ∂p/∂q_k = v_k + ω_k × p, so
+        nᵀ ∂p/∂q = nᵀ J_v − (n × p)ᵀ J_ω over the joints that support the body.
+        """
+        n = self.robot.n
+        if not pairs:
+            return np.zeros((0, n))
+        # plain floats: m and n are small, and numpy's per-call overhead would dominate
+        jv0, jv1, jv2 = self._Jv.tolist()
+        jw0, jw1, jw2 = self._Jw.tolist()
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._base_R.tolist()
+        t0, t1, t2 = self._base_t.tolist()
+        out = []
+        for pd in pairs:
+            w0, w1, w2 = pd.normal.tolist()
+            n0 = r00 * w0 + r10 * w1 + r20 * w2  # n in the base frame: Rᵀ n
+            n1 = r01 * w0 + r11 * w1 + r21 * w2
+            n2 = r02 * w0 + r12 * w1 + r22 * w2
+            g = [0.0] * n
+            for joint, point, sign in ((pd.joint_a, pd.point_a, 1.0), (pd.joint_b, pd.point_b, -1.0)):
+                if not joint:
+                    continue
+                x0, x1, x2 = point.tolist()
+                x0, x1, x2 = x0 - t0, x1 - t1, x2 - t2
+                p0 = r00 * x0 + r10 * x1 + r20 * x2  # Rᵀ (p − t)
+                p1 = r01 * x0 + r11 * x1 + r21 * x2
+                p2 = r02 * x0 + r12 * x1 + r22 * x2
+                c0, c1, c2 = n1 * p2 - n2 * p1, n2 * p0 - n0 * p2, n0 * p1 - n1 * p0  # n × p
+                for k in self._support_cols[joint]:
+                    g[k] += sign * (n0 * jv0[k] + n1 * jv1[k] + n2 * jv2[k] - c0 * jw0[k] - c1 * jw1[k] - c2 * jw2[k])
+            out.append(g)
+        return np.array(out)
 
     # -- queries -------------------------------------------------------------------------
-    def _candidates(self, within: float) -> np.ndarray:
-        """Indices of the pairs whose bounding volumes are at most ``within`` apart.
+    def _broad_gap(self, idx: np.ndarray) -> np.ndarray:
+        """Lower bounds (m) of the distances of pairs ``idx`` from their bounding volumes.
 
         Body a's bounding sphere against b's AABB (a world-fixed body's own AABB, a moving body's
-        sphere's AABB, which contains the sphere): the gap is a lower bound of the distance.
+        sphere's AABB, which contains the sphere). Valid after :meth:`update`.
         """
+        self._bounds()
+        ca = self._centers[self._pairs_a[idx]]
+        b = self._pairs_b[idx]
+        out = np.maximum(np.maximum(self._lo[b] - ca, ca - self._hi[b]), 0.0)
+        return np.sqrt((out * out).sum(axis=1)) - self._ra[idx]
+
+    def _candidates(self, within: float) -> np.ndarray:
+        """Indices of the pairs whose bounding volumes are at most ``within`` apart."""
         if not math.isfinite(within):
             return np.arange(len(self._pairs_a))
-        c = self._centers
-        lo, hi = self._lo, self._hi
-        if len(self._moving):
-            r = self._radius[self._moving, None]
-            cm = c[self._moving]
-            lo[self._moving] = cm - r
-            hi[self._moving] = cm + r
-        ca = c[self._pairs_a]
-        out = np.maximum(np.maximum(lo[self._pairs_b] - ca, ca - hi[self._pairs_b]), 0.0)
-        gap = np.sqrt(np.einsum("ij,ij->i", out, out)) - self._ra
-        return np.nonzero(gap <= within)[0]
+        return np.nonzero(self._broad_gap(np.arange(len(self._pairs_a))) <= within)[0]
 
     def _pair_distance(self, i: int, j: int, exact: bool) -> PairDistance:
         a, b = self._bodies[i], self._bodies[j]
@@ -611,8 +719,8 @@ class CollisionScene:
         res = fcl.DistanceResult()
         d = float(fcl.distance(ob, oa, self._req, res) if swap else fcl.distance(oa, ob, self._req, res))
         p1, p2 = res.nearest_points
-        first, second = (j, i) if swap else (i, j)
-        if bvh and (self._bodies[first].is_sphere or self._bodies[second].is_sphere):
+        if bvh and (a.is_sphere or b.is_sphere):
+            first, second = (j, i) if swap else (i, j)
             W1, W2 = self._world[first], self._world[second]
             p1 = W1[:3, :3] @ p1 + W1[:3, 3]
             p2 = W2[:3, :3] @ p2 + W2[:3, 3]
@@ -620,18 +728,18 @@ class CollisionScene:
         collision = d <= 0.0
         if collision and bvh:
             d = 0.0  # fcl gives no penetration depth for BVH models (it returns −1)
-        diff = pa - pb
-        nd = math.sqrt(float(diff @ diff))
+        (x0, x1, x2), (y0, y1, y2) = pa.tolist(), pb.tolist()
+        u0, u1, u2 = x0 - y0, x1 - y1, x2 - y2
+        nd = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         if nd > 1e-12 and not (collision and bvh):
-            normal = diff / nd if d > 0.0 else -diff / nd
+            k = 1.0 / nd if d > 0.0 else -1.0 / nd
+            normal = np.array([u0 * k, u1 * k, u2 * k])
         else:  # touching or BVH penetration: push apart along the bounding-sphere centres
+            self._bounds()
             c = self._centers[i] - self._centers[j]
             nc = math.sqrt(float(c @ c))
             normal = c / nc if nc > 1e-12 else np.array([0.0, 0.0, 1.0])
-        return PairDistance(
-            a=a.name, b=b.name, distance=d, point_a=pa, point_b=pb,
-            joint_a=a.joint or None, joint_b=b.joint or None, normal=normal, collision=collision,
-        )
+        return PairDistance(a.name, b.name, d, pa, pb, a.joint or None, b.joint or None, normal, collision)
 
     def distances(
         self, q_r: np.ndarray, within: float | None = None, exact: bool = False
@@ -644,10 +752,39 @@ class CollisionScene:
         """
         self.update(q_r)
         w = self.influence if within is None else float(within)
-        out = []
         A, B = self._pairs_a, self._pairs_b
-        for k in self._candidates(w):
+        L = self._lipschitz
+        if L is None or not math.isfinite(w):
+            out = []
+            for k in self._candidates(w).tolist():
+                pd = self._pair_distance(int(A[k]), int(B[k]), exact)
+                if pd.distance <= w:
+                    out.append(pd)
+            return out
+        # distance cache: a pair last bounded below by d' at q' is at least d' − Σ L |q − q'|
+        # away now (see _make_motion_bounds); pairs that bound proves beyond w are skipped.
+        # Pairs never seen have d' = +inf at q' = NaN: the bound is NaN and they are looked at.
+        d_ref, q_ref, by_fcl = self._cache[exact]
+        lower = d_ref - (L * np.abs(self._q - q_ref)).sum(axis=1)
+        todo = ~(lower > w + _CACHE_SLACK)
+        # when a pair whose bound came from the bounding volumes (or was never seen) is no longer
+        # proven far, the bounding volumes may prove it again: refresh the bounds of every such
+        # pair at once (the larger of the two lower bounds, at this q), so that they expire
+        # together. Pairs last measured by fcl go straight back to fcl: their bound was tighter.
+        broad = d_ref > w
+        broad &= ~by_fcl
+        if (todo & broad).any():
+            far = np.nonzero(broad)[0]
+            bound = np.fmax(self._broad_gap(far), lower[far])  # fmax: a never-seen pair has NaN
+            d_ref[far] = bound
+            q_ref[far] = self._q
+            todo[far] = ~(bound > w + _CACHE_SLACK)
+        out = []
+        for k in np.nonzero(todo)[0].tolist():
             pd = self._pair_distance(int(A[k]), int(B[k]), exact)
+            d_ref[k] = pd.distance
+            q_ref[k] = self._q
+            by_fcl[k] = True
             if pd.distance <= w:
                 out.append(pd)
         return out
