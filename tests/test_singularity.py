@@ -58,8 +58,8 @@ Q0 = np.array([0.3, 0.7, -0.4, 1.1, 0.5, 0.35, -0.2, 0.4, 0.01])
 @pytest.mark.parametrize("wrist_only", [False, True])
 def test_gradient_matches_an_independent_finite_difference(robot, wrist_only):
     jac = make_jacobian_fn(robot)
-    w_now = SingularityObjective(1.0, wrist_only, jac, n=robot.n).manipulability(Q0)
-    obj = SingularityObjective(w_now / 2.0, wrist_only, jac, n=robot.n)  # w_act = 2 w: active
+    w_now = SingularityObjective(1.0, wrist_only, jac, n=robot.n, robot=robot).manipulability(Q0)
+    obj = SingularityObjective(w_now / 2.0, wrist_only, jac, n=robot.n, robot=robot)  # w_act = 2 w: active
     v = obj.evaluate(ctx(robot, Q0))
     assert v.value > 0
     # the manipulability's gradient (step 1e-6) against an independent difference (step 1e-4)
@@ -78,14 +78,14 @@ def test_gradient_matches_an_independent_finite_difference(robot, wrist_only):
 
 def test_full_manipulability_is_the_product_of_singular_values(robot):
     jac = make_jacobian_fn(robot)
-    obj = SingularityObjective(0.01, False, jac, n=robot.n)
+    obj = SingularityObjective(0.01, False, jac, n=robot.n, robot=robot)
     s = np.linalg.svd(jac(Q0), compute_uv=False)
     assert obj.manipulability(Q0) == pytest.approx(np.prod(s), rel=1e-10)
 
 
 def test_wrist_manipulability_vanishes_at_w1_zero(robot):
     jac = make_jacobian_fn(robot)
-    obj = SingularityObjective(0.05, True, jac, n=robot.n)
+    obj = SingularityObjective(0.05, True, jac, n=robot.n, robot=robot)
     assert obj.wrist_joints == (4, 5, 6)  # E2, W1, W2 (axes z x z)
     q = Q0.copy()
     ws = []
@@ -100,7 +100,7 @@ def test_wrist_manipulability_vanishes_at_w1_zero(robot):
 
 def test_descent_moves_w1_away_from_zero(robot):
     jac = make_jacobian_fn(robot)
-    obj = SingularityObjective(0.05, True, jac, n=robot.n)  # w_act = 0.2
+    obj = SingularityObjective(0.05, True, jac, n=robot.n, robot=robot)  # w_act = 0.2
     for start in (0.03, -0.03):
         q = Q0.copy()
         q[5] = start
@@ -117,12 +117,30 @@ def test_descent_moves_w1_away_from_zero(robot):
 
 def test_criticality_and_inactivity(robot):
     jac = make_jacobian_fn(robot)
-    w = SingularityObjective(1.0, True, jac, n=robot.n).manipulability(Q0)
-    at_threshold = SingularityObjective(w, True, jac, n=robot.n).evaluate(ctx(robot, Q0))
+    w = SingularityObjective(1.0, True, jac, n=robot.n, robot=robot).manipulability(Q0)
+    at_threshold = SingularityObjective(w, True, jac, n=robot.n, robot=robot).evaluate(ctx(robot, Q0))
     assert at_threshold.criticality == pytest.approx(1.0)
     assert at_threshold.margin == pytest.approx(w) and at_threshold.threshold == pytest.approx(w)
     assert at_threshold.where == "wrist"
-    inactive = SingularityObjective(w / 5.0, True, jac, n=robot.n).evaluate(ctx(robot, Q0))  # w_act = 0.8 w
+    inactive = SingularityObjective(w / 5.0, True, jac, n=robot.n, robot=robot).evaluate(ctx(robot, Q0))  # 0.8 w
     assert inactive.value == 0.0 and inactive.criticality == 0.0 and not inactive.gradient.any()
-    half = SingularityObjective(w / 2.5, True, jac, n=robot.n).evaluate(ctx(robot, Q0))  # w_act = 1.6 w
+    half = SingularityObjective(w / 2.5, True, jac, n=robot.n, robot=robot).evaluate(ctx(robot, Q0))  # 1.6 w
     assert half.criticality == pytest.approx((1.6 * w - w) / (1.6 * w - 0.4 * w))
+
+
+@pytest.mark.parametrize("urdf", ["pa10.urdf", "abb_irb1600.urdf"])
+def test_wrist_form_on_both_robots_analytic_gradient_and_jacobian_determinant(urdf):
+    """The analytic ∂w/∂q of the wrist form against finite differences at random configurations, and
+    w against |det| of the rotational wrist block of the flange Jacobian (the task's rows on the path)."""
+    robot = load_robot(ROOT / "cells" / "robots" / urdf, "flange", pin.SE3.Identity())
+    n = robot.n
+    obj = SingularityObjective(0.01, True, lambda q: None, n=n, robot=robot)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = np.concatenate([rng.uniform(0.8 * robot.lower, 0.8 * robot.upper), [0.2, 0.01]])
+        g = obj.manipulability_gradient(q)
+        g_fd = independent_fd(obj.manipulability, q, 1e-6)
+        np.testing.assert_allclose(g, g_fd, atol=1e-7)
+        assert not g[n:].any()
+        _, Jf = robot.flange_jacobian(q[:n])
+        assert obj.manipulability(q) == pytest.approx(abs(np.linalg.det(Jf[3:6, n - 3:])), abs=1e-12)

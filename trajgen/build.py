@@ -133,7 +133,7 @@ def build_setup(req) -> Setup:
         available["clearance"] = ClearanceObjective(scene, opt.clearance_min, opt.clearance_influence)
     target = _TargetHolder(task)
     available["singularity"] = SingularityObjective(
-        opt.manipulability_min, opt.singularity_wrist_only, target.jacobian, robot.n
+        opt.manipulability_min, opt.singularity_wrist_only, target.jacobian, robot.n, robot=robot
     )
     monitors = list(available.values())
     objectives = [available[o] for o in wanted if o in available]

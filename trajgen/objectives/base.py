@@ -70,7 +70,11 @@ class ObjectiveValue:
 
 
 class Objective(Protocol):
-    """A secondary task: a cost and its gradient over all n + n_v joints."""
+    """A secondary task: a cost and its gradient over all n + n_v joints.
+
+    ``target_free`` (optional, default False): the value depends on q alone, not on the step's
+    target pose, so the integrator may reuse a value computed at the same q.
+    """
 
     name: str
 

@@ -48,6 +48,7 @@ class ClearanceObjective:
     """
 
     name = "clearance"
+    target_free = True  # depends on q alone (the integrator may reuse a value at the same q)
 
     def __init__(self, scene: CollisionScene, d_min: float, influence: float, exact: bool = False) -> None:
         if not influence > d_min:
@@ -63,18 +64,12 @@ class ClearanceObjective:
         n = ctx.n
         rho = self.influence
         grad = np.zeros(q.shape[0])
-        pairs = self.scene.distances(q[:n], within=rho, exact=self.exact)
-        value = 0.0
-        closest = None
-        for pd in pairs:
-            gap = rho - pd.distance
-            if gap <= 0.0:
-                continue
-            value += 0.5 * gap * gap
-            if ctx.need_gradient:
-                grad[:n] -= gap * self.scene.distance_gradient(pd)
-            if closest is None or pd.distance < closest.distance:
-                closest = pd
+        pairs = [pd for pd in self.scene.distances(q[:n], within=rho, exact=self.exact) if pd.distance < rho]
+        gaps = np.array([rho - pd.distance for pd in pairs])
+        value = 0.5 * float(gaps @ gaps) if pairs else 0.0
+        if ctx.need_gradient and pairs:
+            grad[:n] = -(gaps @ self.scene.distance_gradients(pairs))
+        closest = min(pairs, key=lambda pd: pd.distance) if pairs else None
         if closest is None:
             return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, "")
         crit = max(0.0, (rho - closest.distance) / (rho - self.d_min))

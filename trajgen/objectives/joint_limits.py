@@ -39,6 +39,7 @@ class JointLimitObjective:
     """
 
     name = "joint_limits"
+    target_free = True  # depends on q alone (the integrator may reuse a value at the same q)
 
     def __init__(
         self,

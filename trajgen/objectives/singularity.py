@@ -3,21 +3,27 @@
 Manipulability (dimensionless for the wrist form, mixed units for the full one):
 
 * full: w = √det(J Jᵀ) of the augmented task Jacobian J (6 × (n+n_v), rows (v, ω)), eq. 23;
-* ``wrist_only``: w = |det J_ω,wrist|, the 3 × 3 rotational rows of the *robot's* columns of J
-  restricted to the wrist joints (default the last three robot joints). For a spherical wrist
+* ``wrist_only``: w = |det [a_i a_j a_k]| = |a_i · (a_j × a_k)|, the unit axes of the three wrist
+  joints (default the last three robot joints) in the robot's base frame. For a spherical wrist
   this vanishes exactly at the wrist singularity (two wrist axes aligned; the paper's "in most
-  cases the singularity is due to the spherical wrist"). |det| of the rotational rows is
-  unchanged by the frame J is expressed in (a rotation R gives det(R A) = det A) and by a
-  fixed mount.
+  cases the singularity is due to the spherical wrist"); for the PA-10's z-x-z wrist it is
+  |sin W1|. It equals |det| of the wrist columns of the task Jacobian's rotational rows up to
+  the factor |det Jlog3| of the residual rotation (1 on the path), and it is unchanged by the
+  frame the axes are written in and by a fixed mount.
 
 The cost is a one-sided quadratic with activation level w_act = ``activation`` · w_min:
 
     p = ½ (max(0, w_act − w))² / w_act²,     ∂p/∂q = −max(0, w_act − w) / w_act² · ∂w/∂q
 
-∂w/∂q is a central finite difference of w (the paper, after eq. 24: numerical derivatives of
-the manipulability are acceptable): ∂w/∂q_k ≈ (w(q + h e_k) − w(q − h e_k)) / 2h, computed
-only while the objective is active (w < w_act). The Jacobian function must therefore be given
-(``jacobian_fn(q) -> 6 × (n+n_v)``), not only the Jacobian at the current q.
+∂w/∂q:
+
+* wrist form, analytic: a revolute joint l turns every axis a_m of a joint it carries,
+  ∂a_m/∂q_l = a_l × a_m, so ∂D/∂q_l = Σ_m det[…, a_l × a_m, …] over the wrist axes l carries
+  (zero when l carries all three: a common rotation leaves D unchanged), ∂w = sign(D) ∂D;
+  the virtual joints do not enter;
+* full form: a central finite difference of w (the paper, after eq. 24: numerical derivatives of
+  the manipulability are acceptable), ∂w/∂q_k ≈ (w(q + h e_k) − w(q − h e_k)) / 2h, computed
+  only while the objective is active (w < w_act), with the Jacobian function ``jacobian_fn``.
 
 Criticality = (w_act − w) / (w_act − w_min), clipped at 0; margin = w, threshold = w_min.
 """
@@ -27,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from .base import ObjectiveValue, StepContext
 
@@ -39,17 +46,21 @@ class SingularityObjective:
     manipulability_min:
         w_min, the threshold the job fails below (> 0).
     wrist_only:
-        Use |det| of the wrist's rotational Jacobian instead of √det(J Jᵀ).
+        Use |det| of the wrist's joint axes instead of √det(J Jᵀ).
     jacobian_fn:
-        q (n + n_v,) → augmented task Jacobian 6 × (n + n_v), rows (v, ω); robot columns first.
+        q (n + n_v,) → augmented task Jacobian 6 × (n + n_v), rows (v, ω); robot columns first
+        (the full form).
     n:
         Number of robot joints (needed for the default wrist joints).
     wrist_joints:
-        Indices (into q) of the three wrist joints; default (n−3, n−2, n−1).
+        Indices (into q) of the three wrist joints, in chain order; default (n−3, n−2, n−1).
     activation:
         w_act = activation · w_min (> 1): the objective acts below w_act.
     step:
-        Finite-difference step h (rad or m).
+        Finite-difference step h (rad or m) of the full form.
+    robot:
+        The :class:`~trajgen.robot.Robot` (required by the wrist form: its joint axes; the
+        objective runs the kinematics on its own pinocchio ``Data``).
     """
 
     name = "singularity"
@@ -63,6 +74,7 @@ class SingularityObjective:
         wrist_joints: Sequence[int] | None = None,
         activation: float = 4.0,
         step: float = 1e-6,
+        robot=None,
     ) -> None:
         if not manipulability_min > 0.0:
             raise ValueError("manipulability_min must be > 0")
@@ -78,21 +90,61 @@ class SingularityObjective:
         self.activation = float(activation)
         self.w_act = self.activation * self.w_min
         self.step = float(step)
+        self.robot = robot
+        # the wrist form depends on q alone; the full one on the task Jacobian at the step's target
+        self.target_free = self.wrist_only
+        if self.wrist_only:
+            if robot is None:
+                raise ValueError("the wrist form needs the robot (its joint axes)")
+            model = robot.model
+            self._data = model.createData()
+            joint_of = {model.joints[j].idx_v: j for j in range(1, model.njoints)}
+            wrist = [joint_of[k] for k in self.wrist_joints]
+            # carried[l]: positions (0, 1, 2) of the wrist axes that robot joint l turns
+            self._carried = []
+            for l_ in range(n):
+                jl = joint_of[l_]
+                self._carried.append([m for m, jm in enumerate(wrist) if jm != jl and jl in model.supports[jm]])
 
     def manipulability(self, q: np.ndarray) -> float:
-        """w(q): √det(J Jᵀ), or |det| of the wrist's 3 × 3 rotational block (``wrist_only``)."""
-        return self._w_of(np.asarray(self.jacobian_fn(np.asarray(q, dtype=float)), dtype=float))
+        """w(q): √det(J Jᵀ), or |det| of the wrist's joint axes (``wrist_only``)."""
+        q = np.asarray(q, dtype=float)
+        if self.wrist_only:
+            return abs(self._wrist(q)[0])
+        return self._w_of(np.asarray(self.jacobian_fn(q), dtype=float))
 
     def _w_of(self, J: np.ndarray) -> float:
-        if self.wrist_only:
-            return float(abs(np.linalg.det(J[3:6, list(self.wrist_joints)])))
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
+    def _wrist(self, q: np.ndarray, gradient: bool = False) -> tuple[float, list[float] | None]:
+        """D = a_i · (a_j × a_k) of the wrist axes at q, and ∂D/∂q_r (robot joints) if asked."""
+        model, data = self.robot.model, self._data
+        pin.computeJointJacobians(model, data, q[: self.n])
+        axes = data.J[3:6].T.tolist()  # joint k's unit axis (base frame), after the joints before it
+        a = [axes[k] for k in self.wrist_joints]
+        D = _triple(*a)
+        if not gradient:
+            return D, None
+        g = [0.0] * self.n
+        for l_, carried in enumerate(self._carried):
+            if not carried or len(carried) == 3:
+                continue  # turns none, or all three together: D unchanged
+            al = axes[l_]
+            for m in carried:
+                b = list(a)
+                b[m] = _cross(al, a[m])
+                g[l_] += _triple(*b)
+        return D, g
+
     def manipulability_gradient(self, q: np.ndarray, step: float | None = None) -> np.ndarray:
-        """∂w/∂q by central differences with step h (default ``self.step``)."""
-        h = self.step if step is None else float(step)
+        """∂w/∂q (n + n_v,): analytic for the wrist form, central differences (step h) for the full one."""
         q = np.asarray(q, dtype=float)
         g = np.zeros(q.shape[0])
+        if self.wrist_only:
+            D, gD = self._wrist(q, gradient=True)
+            g[: self.n] = np.sign(D) * np.asarray(gD)
+            return g
+        h = self.step if step is None else float(step)
         for k in range(q.shape[0]):
             dq = np.zeros_like(q)
             dq[k] = h
@@ -102,13 +154,32 @@ class SingularityObjective:
     def evaluate(self, ctx: StepContext) -> ObjectiveValue:
         """p, ∂p/∂q, criticality at ``ctx.q``."""
         q = np.asarray(ctx.q, dtype=float)
-        # the step already has J(q): reuse it for w(q); the gradient needs J elsewhere
-        w = self._w_of(ctx.jacobian) if ctx.jacobian is not None else self.manipulability(q)
         where = "wrist" if self.wrist_only else "task"
+        gD = None
+        if self.wrist_only:
+            D, gD = self._wrist(q, gradient=ctx.need_gradient)
+            w = abs(D)
+        else:  # the step already has J(q): reuse it for w(q); the gradient needs J elsewhere
+            w = self._w_of(ctx.jacobian) if ctx.jacobian is not None else self.manipulability(q)
         short = self.w_act - w
+        grad = np.zeros(q.shape[0])
         if short <= 0.0:
-            return ObjectiveValue(self.name, 0.0, np.zeros(q.shape[0]), 0.0, w, self.w_min, where)
+            return ObjectiveValue(self.name, 0.0, grad, 0.0, w, self.w_min, where)
         value = 0.5 * short * short / self.w_act**2
-        grad = -short / self.w_act**2 * self.manipulability_gradient(q) if ctx.need_gradient else np.zeros(q.shape[0])
+        if ctx.need_gradient:
+            if gD is not None:
+                grad[: self.n] = np.sign(D) * np.asarray(gD)
+            else:
+                grad = self.manipulability_gradient(q)
+            grad *= -short / self.w_act**2
         crit = max(0.0, short / (self.w_act - self.w_min))
         return ObjectiveValue(self.name, value, grad, crit, w, self.w_min, where)
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _triple(a: list[float], b: list[float], c: list[float]) -> float:
+    """a · (b × c) = det [a b c]."""
+    return a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
