@@ -1,8 +1,10 @@
 """The demo job, stage by stage: load, integrate, retime, write; integration steps and steps/s.
 
 Runs the job of `make demo` several times through trajgen.job.run_job and reports medians.
-Also runs the integrator alone from one start, with the joint-limit objective only and with all
-the cell's objectives, for the raw step rates.
+Also runs the integrator alone (all starts, as the job does) with the joint-limit objective
+only and with all the cell's objectives, for the raw step rates. A step rate counts every
+redundancy-resolution step (sub-steps and closed-loop corrections) over the whole integration
+wall time, the per-waypoint convergence checks included.
 """
 
 from __future__ import annotations
@@ -39,16 +41,16 @@ def main() -> None:
         per = []
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            r = setup.integrator._run_from(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+            r = setup.integrator.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds)
             per.append(r.steps / (time.perf_counter() - t0))
-        rates[label] = round(statistics.median(per), 1)
+        rates[label] = {"steps": r.steps, "converged": r.converged, "steps_per_s": round(statistics.median(per), 1)}
     out = {
         "job": "demo (pa10_roughing, reference_last roughing)",
         "status": runs[0].status,
         "waypoints": runs[0].report.get("metrics", {}).get("waypoints"),
         "integration_steps": steps,
         "steps_per_second_job": round(steps / stages["integrate"], 1),
-        "steps_per_second_single_start": rates,
+        "integrator_alone": rates,
         "stage_seconds_median": {k: round(v, 4) for k, v in stages.items()},
         "repeats": REPEATS,
     }

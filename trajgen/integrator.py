@@ -144,7 +144,7 @@ class NullSpaceIntegrator:
         self._max_step_l = self.max_step.tolist()
         self._max_null_l = self.max_null.tolist()
         self.on_target = None  # callback(P) before each step: objectives that need the target
-        self.all_rows = np.arange(6)
+        self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
 
     # -- one step ---------------------------------------------------------------------
@@ -161,52 +161,25 @@ class NullSpaceIntegrator:
             self.on_target(P)
         if ev is None:
             ev = self.task.evaluate(q, P)
-        rows = self.relaxed_rows if relaxed else self.all_rows
-        J = ev.jacobian[rows]
-        e = ev.error[rows] * st.gain
+        if relaxed:
+            J = ev.jacobian[self.relaxed_rows]
+            e = ev.error[self.relaxed_rows] * st.gain
+        else:
+            J = ev.jacobian
+            e = ev.error * st.gain
         H = self._H
         # CRBA fills the upper triangle; Eigen's LLT reads the lower one: pass the transpose
         H[:n, :n] = self.task.robot.inertia_upper(q[:n]).T
         llt = eigenpy.LLT(H)
         WJt = llt.solve(J.T)  # H⁻¹ Jᵀ
-        A = J @ WJt
-        # (J H⁻¹ Jᵀ + λ² I)⁻¹ applied by Cholesky; λ = 0 unless A is near singular (Eigen's
-        # rcond estimate of λ_min/λ_max below the threshold), then damped least squares
-        # from the eigen-decomposition: λ² = (1 − ratio/thr²) · damping_max · λ_max
-        llt_a = eigenpy.LLT(A)
-        thr2 = st.damping_threshold**2
-        if llt_a.info() == eigenpy.ComputationInfo.Success and llt_a.rcond() > 4.0 * thr2:
-            solve = llt_a.solve
-        else:
-            es = eigenpy.SelfAdjointEigenSolver(A)
-            lam = es.eigenvalues()
-            U = es.eigenvectors()
-            lmax = max(float(lam[-1]), 1e-300)
-            ratio2 = max(float(lam[0]), 0.0) / lmax
-            damp = (1.0 - ratio2 / thr2) * st.damping_max * lmax if ratio2 < thr2 else 0.0
-            Ainv = (U / (lam + damp)) @ U.T
-
-            def solve(b, Ainv=Ainv):
-                return Ainv @ b
-
+        solve = self._damped_inverse(J @ WJt)  # (J H⁻¹ Jᵀ + λ² I)⁻¹, λ = 0 away from singularities
         dq = WJt @ solve(e)
         active = None
+        grad, crit = None, 0.0
         if self.objectives:
             ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
-            values = [o.evaluate(ctx) for o in self.objectives]
+            values = self._objective_values(ctx)
             grad, crit, active = self._select(values)
-            if relaxed:
-                # orientation tracking (eqs. 25–26): while the critical objective is relieved,
-                # the relaxed rows' error is minimised in the null space of the remaining task
-                # (p_o = ½|e_t|², ∂p_o/∂q = −e_tᵀ J_t with J = −∂e/∂q); the critical objective
-                # keeps the null space to itself while it needs it
-                rr = list(st.relax_rows)
-                et = ev.error[rr]
-                tol = max(st.relax_tolerance, 1e-9)
-                c_o = float(np.linalg.norm(et)) / tol
-                if crit < 0.5 and c_o > 0.0:
-                    grad = -et @ ev.jacobian[rr]
-                    crit = max(c_o, 0.5)
             if crit > 0.0 and np.any(grad):
                 z = -llt.solve(grad)
                 zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p), N = I − J̄ J
@@ -215,12 +188,78 @@ class NullSpaceIntegrator:
                 # skip a projection that is numerically nothing (no redundancy left for p)
                 if zmax > 0.0 and max(map(abs, zl)) > 1e-9 * max(map(abs, z.tolist())):
                     dq = dq + (st.null_gain * _ramp(crit) / zmax) * zn
+                else:
+                    grad = None
+            else:
+                grad = None
+        if relaxed:
+            dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad, dq)
         # trust region
         over = max(abs(a) / b for a, b in zip(dq.tolist(), self._max_step_l, strict=True))
         if over > 1.0:
             dq = dq / over
         self.steps += 1
         return q + dq, ev, active
+
+    def _damped_inverse(self, A: np.ndarray):
+        """b ↦ (A + λ² I)⁻¹ b for a symmetric positive semi-definite A (k × k).
+
+        Cholesky with λ = 0 unless A is near singular (Eigen's rcond estimate of λ_min/λ_max below
+        the threshold), then damped least squares from the eigen-decomposition:
+        λ² = (1 − ratio/thr²) · damping_max · λ_max.
+        """
+        st = self.settings
+        llt_a = eigenpy.LLT(A)
+        thr2 = st.damping_threshold**2
+        if llt_a.info() == eigenpy.ComputationInfo.Success and llt_a.rcond() > 4.0 * thr2:
+            return llt_a.solve
+        es = eigenpy.SelfAdjointEigenSolver(A)
+        lam = es.eigenvalues()
+        U = es.eigenvectors()
+        lmax = max(float(lam[-1]), 1e-300)
+        ratio2 = max(float(lam[0]), 0.0) / lmax
+        damp = (1.0 - ratio2 / thr2) * st.damping_max * lmax if ratio2 < thr2 else 0.0
+        Ainv = (U / (lam + damp)) @ U.T
+
+        def solve(b, Ainv=Ainv):
+            return Ainv @ b
+
+        return solve
+
+    def _tilt_step(self, ev: TaskEvaluation, llt, J: np.ndarray, WJt: np.ndarray, solve, grad, dq: np.ndarray):
+        """Orientation tracking of the relaxed (tilt) rows as the lowest-priority task (eqs. 25–26).
+
+        Priorities: the remaining task rows J (primary), the critical objective's gradient g
+        (secondary, when it acts), then the tilt rows J_t. With the H-weighted null-space projector
+        of A = [J; gᵀ], built in sequence as N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J and
+        N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g (so that J N_A = 0 and gᵀN_A = 0), the tilt step
+
+            Δq_t = (J_t N_A)^#_H (K e_t − J_t Δq)
+
+        removes the tilt error e_t as far as the null space left by the primary task and the
+        objective allows, without disturbing either to first order ((J_t N_A)^#_H = H⁻¹(J_t N_A)ᵀ
+        (J_t N_A H⁻¹ (J_t N_A)ᵀ + λ²I)⁻¹ lies in the range of N_A). The tolerance is kept by the
+        adaptation (restore when the tilt passes it). The step is bounded per joint by the
+        null-step trust region.
+        """
+        st = self.settings
+        rr = list(st.relax_rows)
+        Jt = ev.jacobian[rr]
+        r = ev.error[rr] * st.gain - Jt @ dq
+        JtN = Jt - (Jt @ WJt) @ solve(J)  # J_t N_J, N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J
+        if grad is not None:
+            # N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g: also keep gᵀΔq = 0
+            w = llt.solve(grad)
+            w = w - WJt @ solve(J @ w)
+            gw = float(grad @ w)
+            if gw > 1e-12 * float(grad @ grad):
+                gN = grad - (grad @ WJt) @ solve(J)
+                JtN = JtN - np.outer(Jt @ w, gN) / gw
+        WB = llt.solve(JtN.T)  # H⁻¹ (J_t N_A)ᵀ
+        dq_t = WB @ self._damped_inverse(JtN @ WB)(r)
+        # bounded like the objective's null step, so that it never crowds out the primary task
+        over = max(abs(a) / b for a, b in zip(dq_t.tolist(), self._max_null_l, strict=True))
+        return dq_t / over if over > 1.0 else dq_t
 
     def _select(self, values: list[ObjectiveValue]) -> tuple[np.ndarray, float, ObjectiveValue | None]:
         """Most-critical objective (paper §4) or a weighted sum of all."""
@@ -288,12 +327,34 @@ class NullSpaceIntegrator:
         worst = max((m.criticality for m in margins.values()), default=0.0)
         return -(max(0.0, err - 1.0)) * 10.0 - worst
 
+    def _objective_values(self, ctx: StepContext) -> list[ObjectiveValue]:
+        """Every objective at ctx.q, reusing what :meth:`measure` found at the same q.
+
+        Only objectives marked ``target_free`` (their value depends on q alone, not on the target
+        of the step) are reused.
+        """
+        memo = self._memo
+        hit = memo is not None and np.array_equal(memo[0], ctx.q)
+        return [
+            memo[1][k] if hit and getattr(o, "target_free", False) else o.evaluate(ctx)
+            for k, o in enumerate(self.objectives)
+        ]
+
     def measure(self, q: np.ndarray, ev: TaskEvaluation) -> dict[str, ObjectiveValue]:
-        """Every monitor's margin at q (the waypoint's target must be current); no gradients."""
-        ctx = StepContext(
-            q=q, n=self.n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev}, need_gradient=False
-        )
-        return {m.name: m.evaluate(ctx) for m in self.monitors}
+        """Every monitor's margin at q (the waypoint's target must be current).
+
+        The optimised objectives are evaluated with their gradients and kept for the next step,
+        which starts at this q; the monitors only (no gradient).
+        """
+        ctx = StepContext(q=q, n=self.n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
+        values = [o.evaluate(ctx) for o in self.objectives]
+        self._memo = (q.copy(), values)
+        out = {v.name: v for v in values}
+        ctx.need_gradient = False
+        for m in self.monitors:
+            if m.name not in out:
+                out[m.name] = m.evaluate(ctx)
+        return {m.name: out[m.name] for m in self.monitors}
 
     def run(
         self,
@@ -303,156 +364,109 @@ class NullSpaceIntegrator:
         qv_seeds: list[np.ndarray],
         robot_seeds: list[np.ndarray] | None = None,
     ) -> IntegrationResult:
-        """Integrate along the waypoint poses (workpiece_T_contact, m); several seeds, best kept.
+        """Integrate along the waypoint poses (workpiece_T_contact, m); several starts, best kept.
 
-        Every start (home, or each of ``robot_seeds``, combined with every virtual seed)
-        is integrated along the whole path, in order, until one converges; if none does, the
-        one with the fewest failing waypoints (then the smallest worst criticality) is kept.
+        The starts (home, then each of ``robot_seeds``, each combined with every virtual seed at
+        the first waypoint) are tried in order. A start is integrated until its first failing
+        waypoint, and the next start is tried; the first start that reaches the end without a
+        failure is the result. If none does, every start is integrated on from where it stopped
+        to the end (the same result as integrating it in one go), and the one with the fewest
+        failing waypoints (then the smallest worst criticality) is kept for the diagnosis.
         """
         t0 = time.perf_counter()
-        starts = [q_home] + list(robot_seeds or [])
-        best: tuple[tuple, IntegrationResult] | None = None
-        total_steps = 0
-        for qr0 in starts:
-            res = self._run_from(poses, s_mm, qr0, qv_seeds)
-            total_steps += res.steps
-            failing = sum(f.get("count", 1) for f in res.failures)
-            worst = max(
-                (max((m.criticality for m in r.margins.values()), default=0.0) for r in res.records),
-                default=0.0,
-            )
-            key = (failing, worst)
-            if best is None or key < best[0]:
-                best = (key, res)
-            if not failing:  # the first start that converges is kept: seeds are a fallback
+        steps0 = self.steps
+        runs: list[_PathRun] = []
+        chosen = None
+        for qr0 in [q_home] + list(robot_seeds or []):
+            run = _PathRun(self, poses, s_mm, qr0, qv_seeds)
+            run.advance(stop_at_failure=True)
+            runs.append(run)
+            if run.finished and not run.failing:
+                chosen = run
                 break
-        assert best is not None
-        res = best[1]
-        res.steps = total_steps
+        if chosen is None:
+            best = None
+            for run in runs:
+                run.advance(stop_at_failure=False)
+                res = run.result()
+                failing = sum(f.get("count", 1) for f in res.failures)
+                worst = max(
+                    (max((m.criticality for m in r.margins.values()), default=0.0) for r in res.records),
+                    default=0.0,
+                )
+                if best is None or (failing, worst) < best[0]:
+                    best = ((failing, worst), run)
+            assert best is not None
+            chosen = best[1]
+        res = chosen.result()
+        res.steps = self.steps - steps0
         res.seconds = time.perf_counter() - t0
         return res
 
     def _run_from(
         self, poses: list[pin.SE3], s_mm: np.ndarray, q_home: np.ndarray, qv_seeds: list[np.ndarray]
     ) -> IntegrationResult:
+        """One start integrated along the whole path (no early stop)."""
         t0 = time.perf_counter()
-        st = self.settings
-        self.steps = 0
-        q = self.seed(poses[0], q_home, qv_seeds)
-        seed_q = q.copy()
-        relax_ok = bool(st.relax_rows) and st.relax_tolerance > 0
-        relaxed = False
-        records: list[WaypointRecord] = []
-        adaptations: list[dict] = []
-        Q = np.zeros((len(poses), self.dof))
-        prev = poses[0]
-        for i, P in enumerate(poses):
-            if i > 0:
-                dp = np.linalg.norm(P.translation - prev.translation)
-                dR = pin.log3(prev.rotation.T @ P.rotation)
-                k = max(1, math.ceil(dp / st.step), math.ceil(np.linalg.norm(dR) / st.step_angle))
-                for j in range(1, k + 1):
-                    a = j / k
-                    Pa = pin.SE3(
-                        prev.rotation @ pin.exp3(a * dR),
-                        (1.0 - a) * prev.translation + a * P.translation,
-                    )
-                    q, _, _ = self.step(q, Pa, relaxed)
-            q, ev, it, active = self.converge(q, P, st.max_iterations, relaxed)
-            margins = self.measure(q, ev)
-            # on-line adaptation (paper §4): relax the tolerated orientation components
-            # while the most critical objective cannot be held, restore them when possible
-            if relax_ok:
-                worst = max((m.criticality for m in margins.values()), default=0.0)
-                tilt = float(np.linalg.norm(ev.error[list(st.relax_rows)]))
-                if not relaxed and worst >= 1.0:
-                    relaxed = True
-                    adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "relax"})
-                    q, ev, it2, active = self.converge(q, P, st.max_iterations, True)
-                    it += it2
-                    margins = self.measure(q, ev)
-                elif relaxed and ((worst < 0.5 and tilt < 0.1 * st.relax_tolerance) or tilt > st.relax_tolerance):
-                    relaxed = False
-                    adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "restore"})
-                    q, ev, it2, active = self.converge(q, P, st.max_iterations, False)
-                    it += it2
-                    margins = self.measure(q, ev)
-            tilt_err = float(np.linalg.norm(ev.error[list(st.relax_rows)])) if st.relax_rows else 0.0
-            Q[i] = q
-            records.append(
-                WaypointRecord(
-                    index=i,
-                    s_mm=float(s_mm[i]),
-                    q=q.copy(),
-                    position_error=ev.position_error,
-                    orientation_error=ev.orientation_error,
-                    iterations=it,
-                    margins=margins,
-                    active=active.name if active is not None and active.criticality > 0 else "",
-                    relaxed=relaxed,
-                    tilt_error=tilt_err,
-                )
-            )
-            prev = P
-        failures = self.classify(records, Q)
-        return IntegrationResult(
-            q=Q,
-            records=records,
-            failures=failures,
-            steps=self.steps,
-            seconds=time.perf_counter() - t0,
-            seed_q=seed_q,
-            adaptations=adaptations,
-        )
+        steps0 = self.steps
+        run = _PathRun(self, poses, s_mm, q_home, qv_seeds)
+        run.advance(stop_at_failure=False)
+        res = run.result()
+        res.steps = self.steps - steps0
+        res.seconds = time.perf_counter() - t0
+        return res
 
     # -- convergence checks (DESIGN.md §3) -----------------------------------------------
     def classify(self, records: list[WaypointRecord], Q: np.ndarray) -> list[dict]:
         """Failures per waypoint, merged into stretches of the same kind and culprit."""
+        raw: list[dict] = []
+        for i, r in enumerate(records):
+            raw += self.waypoint_failures(r, Q[i - 1] if i else None, Q[i])
+        return merge_failures(raw)
+
+    def waypoint_failures(self, r: WaypointRecord, q_prev: np.ndarray | None, q: np.ndarray) -> list[dict]:
+        """The convergence checks of DESIGN.md §3 at one waypoint (q_prev: the waypoint before)."""
         st = self.settings
         raw: list[dict] = []
         n = self.n
-        for r in records:
-            ang = r.orientation_error if not r.relaxed else None
-            if r.position_error > st.tol_position or (ang is not None and ang > st.tol_orientation):
-                far = r.position_error > 1e-3 or (ang is not None and ang > math.radians(1.0))
-                if r.position_error > st.tol_position:
-                    val, thr, unit = r.position_error * 1e3, st.tol_position * 1e3, "mm"
-                else:
-                    val, thr, unit = math.degrees(ang), math.degrees(st.tol_orientation), "deg"
-                raw.append(self._failure(r, "unreachable" if far else "tolerance", val, thr, unit, ""))
-            if r.relaxed and r.tilt_error > st.relax_tolerance + 1e-9:
-                raw.append(
-                    self._failure(
-                        r, "tolerance", math.degrees(r.tilt_error), math.degrees(st.relax_tolerance),
-                        "deg", "tilt",
-                    )
+        ang = r.orientation_error if not r.relaxed else None
+        if r.position_error > st.tol_position or (ang is not None and ang > st.tol_orientation):
+            far = r.position_error > 1e-3 or (ang is not None and ang > math.radians(1.0))
+            if r.position_error > st.tol_position:
+                val, thr, unit = r.position_error * 1e3, st.tol_position * 1e3, "mm"
+            else:
+                val, thr, unit = math.degrees(ang), math.degrees(st.tol_orientation), "deg"
+            raw.append(self._failure(r, "unreachable" if far else "tolerance", val, thr, unit, ""))
+        if r.relaxed and r.tilt_error > st.relax_tolerance + 1e-9:
+            raw.append(
+                self._failure(
+                    r, "tolerance", math.degrees(r.tilt_error), math.degrees(st.relax_tolerance), "deg", "tilt",
                 )
-            jl = r.margins.get("joint_limits")
-            if jl is not None and jl.margin < 0.0:
-                j = jl.where
-                is_virtual = j in self.task.tool.joint_names
-                unit = "m" if is_virtual and self._prismatic(j) else "deg"
-                val = jl.margin if unit == "m" else math.degrees(jl.margin)
-                raw.append(self._failure(r, "joint_limit", val, 0.0, unit, j))
-            cl = r.margins.get("clearance")
-            if cl is not None and cl.margin < st.clearance_min:
-                raw.append(
-                    self._failure(r, "collision", cl.margin * 1e3, st.clearance_min * 1e3, "mm", cl.where)
-                )
-            sg = r.margins.get("singularity")
-            if sg is not None and sg.margin < st.manipulability_min:
-                raw.append(self._failure(r, "singularity", sg.margin, st.manipulability_min, "", sg.where))
-        for i in range(1, len(Q)):
-            d = np.abs(Q[i, :n] - Q[i - 1, :n])
+            )
+        jl = r.margins.get("joint_limits")
+        if jl is not None and jl.margin < 0.0:
+            j = jl.where
+            is_virtual = j in self.task.tool.joint_names
+            unit = "m" if is_virtual and self._prismatic(j) else "deg"
+            val = jl.margin if unit == "m" else math.degrees(jl.margin)
+            raw.append(self._failure(r, "joint_limit", val, 0.0, unit, j))
+        cl = r.margins.get("clearance")
+        if cl is not None and cl.margin < st.clearance_min:
+            raw.append(self._failure(r, "collision", cl.margin * 1e3, st.clearance_min * 1e3, "mm", cl.where))
+        sg = r.margins.get("singularity")
+        if sg is not None and sg.margin < st.manipulability_min:
+            raw.append(self._failure(r, "singularity", sg.margin, st.manipulability_min, "", sg.where))
+        if q_prev is not None:
+            d = np.abs(q[:n] - q_prev[:n])
             j = int(np.argmax(d))
             if d[j] > st.max_joint_step:
                 raw.append(
                     self._failure(
-                        records[i], "discontinuity", math.degrees(d[j]), math.degrees(st.max_joint_step),
+                        r, "discontinuity", math.degrees(d[j]), math.degrees(st.max_joint_step),
                         "deg", self.task.robot.joint_names[j],
                     )
                 )
-        return merge_failures(raw)
+        return raw
 
     def _prismatic(self, name: str) -> bool:
         tool = self.task.tool
@@ -469,6 +483,116 @@ class NullSpaceIntegrator:
             "unit": unit,
             "where": where,
         }
+
+
+class _PathRun:
+    """One start integrated along the path, resumable: :meth:`advance` may stop after a failing waypoint.
+
+    Seeding (the closed loop from the start to the first waypoint) happens on construction.
+    """
+
+    def __init__(
+        self,
+        integ: NullSpaceIntegrator,
+        poses: list[pin.SE3],
+        s_mm: np.ndarray,
+        q_start: np.ndarray,
+        qv_seeds: list[np.ndarray],
+    ) -> None:
+        self.integ = integ
+        self.poses = poses
+        self.s_mm = s_mm
+        st = integ.settings
+        self.q = integ.seed(poses[0], q_start, qv_seeds)
+        self.seed_q = self.q.copy()
+        self.relax_ok = bool(st.relax_rows) and st.relax_tolerance > 0
+        self.relaxed = False
+        self.records: list[WaypointRecord] = []
+        self.adaptations: list[dict] = []
+        self.Q = np.zeros((len(poses), integ.dof))
+        self.raw: list[dict] = []
+        self.next = 0  # the next waypoint to integrate
+
+    @property
+    def finished(self) -> bool:
+        return self.next >= len(self.poses)
+
+    @property
+    def failing(self) -> bool:
+        return bool(self.raw)
+
+    def advance(self, stop_at_failure: bool) -> None:
+        """Integrate waypoint after waypoint to the end, or up to and including the first failing one."""
+        integ, st = self.integ, self.integ.settings
+        poses, s_mm = self.poses, self.s_mm
+        q, relaxed = self.q, self.relaxed
+        while self.next < len(poses):
+            i = self.next
+            P = poses[i]
+            if i > 0:
+                prev = poses[i - 1]
+                dp = np.linalg.norm(P.translation - prev.translation)
+                dR = pin.log3(prev.rotation.T @ P.rotation)
+                k = max(1, math.ceil(dp / st.step), math.ceil(np.linalg.norm(dR) / st.step_angle))
+                for j in range(1, k + 1):
+                    a = j / k
+                    Pa = pin.SE3(
+                        prev.rotation @ pin.exp3(a * dR),
+                        (1.0 - a) * prev.translation + a * P.translation,
+                    )
+                    q, _, _ = integ.step(q, Pa, relaxed)
+            q, ev, it, active = integ.converge(q, P, st.max_iterations, relaxed)
+            margins = integ.measure(q, ev)
+            # on-line adaptation (paper §4): relax the tolerated orientation components
+            # while the most critical objective cannot be held, restore them when possible
+            if self.relax_ok:
+                worst = max((m.criticality for m in margins.values()), default=0.0)
+                tilt = float(np.linalg.norm(ev.error[list(st.relax_rows)]))
+                if not relaxed and worst >= 1.0:
+                    relaxed = True
+                    self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "relax"})
+                    q, ev, it2, active = integ.converge(q, P, st.max_iterations, True)
+                    it += it2
+                    margins = integ.measure(q, ev)
+                elif relaxed and ((worst < 0.5 and tilt < 0.1 * st.relax_tolerance) or tilt > st.relax_tolerance):
+                    relaxed = False
+                    self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "restore"})
+                    q, ev, it2, active = integ.converge(q, P, st.max_iterations, False)
+                    it += it2
+                    margins = integ.measure(q, ev)
+            tilt_err = float(np.linalg.norm(ev.error[list(st.relax_rows)])) if st.relax_rows else 0.0
+            self.Q[i] = q
+            rec = WaypointRecord(
+                index=i,
+                s_mm=float(s_mm[i]),
+                q=q.copy(),
+                position_error=ev.position_error,
+                orientation_error=ev.orientation_error,
+                iterations=it,
+                margins=margins,
+                active=active.name if active is not None and active.criticality > 0 else "",
+                relaxed=relaxed,
+                tilt_error=tilt_err,
+            )
+            self.records.append(rec)
+            found = integ.waypoint_failures(rec, self.Q[i - 1] if i else None, q)
+            self.raw += found
+            self.next = i + 1
+            if found and stop_at_failure:
+                break
+        self.q, self.relaxed = q, relaxed
+
+    def result(self) -> IntegrationResult:
+        """The run so far (the whole path once :attr:`finished`)."""
+        return IntegrationResult(
+            q=self.Q[: self.next].copy(),
+            records=list(self.records),
+            failures=merge_failures(list(self.raw)),
+            steps=0,
+            seconds=0.0,
+            seed_q=self.seed_q,
+            adaptations=list(self.adaptations),
+        )
 
 
 def _ramp(criticality: float) -> float:

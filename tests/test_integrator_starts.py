@@ -1,0 +1,102 @@
+"""Start selection of NullSpaceIntegrator.run: a failing start stops at its first failing waypoint,
+and the result is the same as integrating the chosen start in one go (real PA-10 cell)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trajgen.build import build_setup
+from trajgen.job import JobRequest
+
+from .conftest import CELLS, head_of_path
+
+CELL = CELLS / "pa10_roughing.yaml"
+ROUGHING = CELLS.parent / "cad_samples" / "reference_last" / "roughing.csv"
+
+
+def setup_for(tmp: Path, rows: int, objectives=None):
+    return build_setup(JobRequest(CELL, head_of_path(tmp, ROUGHING, rows), Path("unused"), objectives=objectives))
+
+
+def full_runs(s):
+    starts = [s.robot.home] + list(s.robot_seeds)
+    return [s.integrator._run_from(s.poses, s.s_mm, q0, s.qv_seeds) for q0 in starts]
+
+
+def test_converging_start_after_a_failing_one_is_the_one_go_result(tmp_path):
+    s = setup_for(tmp_path, 60)
+    runs = full_runs(s)
+    first_ok = next(k for k, r in enumerate(runs) if r.converged)
+    assert first_ok > 0, "the home start must fail on this head for the test to mean anything"
+    res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    assert res.converged
+    np.testing.assert_array_equal(res.q, runs[first_ok].q)
+    assert [r.iterations for r in res.records] == [r.iterations for r in runs[first_ok].records]
+    # the failing starts were given up at their first failing waypoint
+    assert res.steps < sum(r.steps for r in runs[: first_ok + 1])
+
+
+def test_when_no_start_converges_the_fewest_failures_are_kept(tmp_path):
+    s = setup_for(tmp_path, 150, objectives=["joint_limits"])  # the last hits the hood (clearance only monitored)
+    runs = full_runs(s)
+    assert not any(r.converged for r in runs)
+
+    def key(r):
+        failing = sum(f["count"] for f in r.failures)
+        worst = max(max((m.criticality for m in rec.margins.values()), default=0.0) for rec in r.records)
+        return failing, worst
+
+    best = min(range(len(runs)), key=lambda k: key(runs[k]))
+    res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    assert not res.converged
+    np.testing.assert_array_equal(res.q, runs[best].q)
+    assert res.failures == runs[best].failures
+    assert len(res.records) == len(s.poses)
+
+
+@pytest.mark.parametrize("rows", [2, 3])
+def test_tiny_paths(tmp_path, rows):
+    s = setup_for(tmp_path, rows)
+    res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    assert res.q.shape == (rows, s.integrator.dof) and len(res.records) == rows
+
+
+def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
+    """The relaxed rows' step (lowest priority) lies in the H-weighted null space of the remaining task
+    rows and of the critical objective's gradient, and it does reduce the tilt error."""
+    import eigenpy
+    import yaml
+
+    d = yaml.safe_load(CELL.read_text())
+    d["robot"]["urdf"] = str((CELL.parent / d["robot"]["urdf"]).resolve())
+    d["workpiece"]["mesh"] = str((CELL.parent / d["workpiece"]["mesh"]).resolve())
+    d["tools"]["disc"]["tilt_tolerance_deg"] = 5
+    cell = tmp_path / "tilt.yaml"
+    cell.write_text(yaml.safe_dump(d, sort_keys=False))
+    s = build_setup(JobRequest(cell, head_of_path(tmp_path, ROUGHING, 5), Path("unused")))
+    integ = s.integrator
+    assert integ.settings.relax_rows == (3, 4)
+    rng = np.random.default_rng(2)
+    q0 = integ.seed(s.poses[0], s.robot.home, s.qv_seeds)
+    for _ in range(5):
+        q = q0 + rng.normal(0.0, 0.02, q0.size)
+        ev = s.task.evaluate(q, s.poses[0])
+        J = ev.jacobian[integ.relaxed_rows]
+        H = np.zeros((integ.dof, integ.dof))
+        H[: integ.n, : integ.n] = s.robot.inertia(q[: integ.n])
+        H[integ.n:, integ.n:] = np.diag(integ.Hv)
+        llt = eigenpy.LLT(H)
+        WJt = llt.solve(J.T)
+        solve = integ._damped_inverse(J @ WJt)
+        grad = rng.normal(0.0, 1.0, integ.dof) * 50.0  # any objective gradient, badly scaled on purpose
+        dq = WJt @ solve(ev.error[integ.relaxed_rows])
+        dq_t = integ._tilt_step(ev, llt, J, WJt, solve, grad, dq)
+        assert np.abs(dq_t).max() > 1e-6
+        np.testing.assert_allclose(J @ dq_t, 0.0, atol=1e-9 * max(1.0, np.abs(dq_t).max()))
+        assert abs(grad @ dq_t) <= 1e-9 * np.linalg.norm(grad) * np.linalg.norm(dq_t) * 10
+        Jt = ev.jacobian[[3, 4]]
+        r = ev.error[[3, 4]] - Jt @ dq
+        assert np.linalg.norm(r - Jt @ dq_t) < np.linalg.norm(r)  # the tilt residual shrinks
