@@ -87,3 +87,24 @@ def test_disc_out_of_reach_is_not_converged_without_program(tmp_path, roughing_c
     assert not (out / "program.csv").exists()
     assert not any(p.name.startswith("program") for p in out.iterdir())
     assert not any(p.name.endswith(".tmp") for p in out.iterdir())
+
+
+def test_min_clearance_is_measured_when_no_pair_comes_within_the_influence(tmp_path, roughing_cell, roughing_path):
+    """With a 6 mm influence no pair is within it on the head of the path: report.json's min clearance
+    is then the true smallest distance over the waypoints (not the influence distance), with its pair."""
+    def edit(d):
+        d["optimize"]["clearance_influence_mm"] = 6
+    cell = write_cell_variant(tmp_path, roughing_cell, edit)
+    path = head_of_path(tmp_path, roughing_path, 12)
+    out = tmp_path / "job"
+    res = run(["run", str(cell), str(path), "--out", str(out), "--no-report"])
+    assert res.exit_code == 0, res.output
+    m = json.loads((out / "report.json").read_text())["metrics"]
+    rows = list(csv.DictReader(ln for ln in (out / "metrics.csv").read_text().splitlines()))
+    assert all(r["clearance_pair"] == "" and float(r["min_clearance_mm"]) == 6.0 for r in rows)
+    s = build_setup(JobRequest(cell, path, out))
+    lines = (out / "waypoints.csv").read_text().splitlines()[1:]
+    q = np.array([[float(x) for x in ln.split(",")[2:9]] for ln in lines])
+    want = min((s.scene.min_distance(qi) for qi in q), key=lambda pd: pd.distance)
+    assert m["min_clearance_mm"] == round(want.distance * 1e3, 3) > 6.0
+    assert m["min_clearance_pair"] == want.label

@@ -201,6 +201,8 @@ def _base_report(req: JobRequest, inputs: dict, status: str, setup: Setup | None
         rep["virtual_joints"] = list(setup.tool.joint_names)
         rep["objectives"] = [o.name for o in setup.integrator.objectives]
         rep["strategy"] = setup.integrator.settings.strategy
+        # which manipulability metrics.csv holds: |det| of the wrist axes, or √det(J Jᵀ) of the task
+        rep["manipulability_form"] = "wrist" if setup.cell.optimize.singularity_wrist_only else "task"
         r = setup.robot
         rep["limits"] = {
             "position_rad": [[float(a), float(b)] for a, b in zip(r.lower, r.upper, strict=True)],
@@ -229,19 +231,40 @@ def _metrics(setup: Setup, result: IntegrationResult) -> dict:
     ori = max(r.orientation_error for r in recs)
     qr = result.q[:, :n]
     jm = np.minimum(qr - setup.robot.lower, setup.robot.upper - qr).min(axis=1)  # per waypoint
-    cl = [r.margins["clearance"].margin for r in recs if "clearance" in r.margins]
+    cl = [r.margins["clearance"] for r in recs if "clearance" in r.margins]
     sg = [r.margins["singularity"].margin for r in recs if "singularity" in r.margins]
+    closest = min(cl, key=lambda v: v.margin) if cl else None
+    min_cl, pair = (closest.margin, closest.where) if closest is not None else (None, "")
+    if closest is not None and not closest.where:
+        # no pair came within the influence distance at any waypoint: the margin only says
+        # "at least ρ"; measure the true smallest distance (the scene's fast geometry)
+        min_cl, pair = _clearance_beyond_influence(setup, qr, min_cl)
     return {
         "waypoints": len(recs),
         "path_length_mm": round(float(setup.s_mm[-1]), 3),
         "max_position_error_mm": round(pos, 6),
         "max_orientation_error_deg": round(math.degrees(ori), 6),
-        "min_clearance_mm": round(min(cl) * 1e3, 3) if cl else None,
+        "min_clearance_mm": round(min_cl * 1e3, 3) if min_cl is not None else None,
+        "min_clearance_pair": pair,
         "min_manipulability": round(min(sg), 6) if sg else None,
         "min_joint_margin_deg": round(math.degrees(float(jm.min())), 4),
         "integration_steps": result.steps,
         "relaxed_waypoints": sum(1 for r in recs if r.relaxed),
     }
+
+
+def _clearance_beyond_influence(setup: Setup, qr: np.ndarray, rho: float, reach: float = 1.0) -> tuple[float, str]:
+    """Smallest distance (m) and pair over the waypoint configurations, searched within ``reach`` (m).
+
+    Used when no pair came within the influence distance ρ: if none comes within ``reach`` either,
+    ``reach`` is returned as the (lower-bound) margin with an empty pair.
+    """
+    best, label = reach, ""
+    for q in qr:
+        for pd in setup.scene.distances(q, within=best):
+            if pd.distance < best:
+                best, label = pd.distance, pd.label
+    return (best, label) if best > rho or label else (rho, "")
 
 
 def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> np.ndarray:

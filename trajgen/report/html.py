@@ -416,7 +416,11 @@ class _PathPlots:
         fig = new_figure()
         ax = fig.subplots()
         self.shade(ax)
-        ax.plot(self.s, w, ".-", color="#ef6c00", lw=1, ms=3, label=r"manipulability $\sqrt{\det(J J^T)}$")
+        if self.job.report.get("manipulability_form") == "wrist":
+            label = r"wrist manipulability $|\det[a_i\,a_j\,a_k]|$"
+        else:
+            label = r"manipulability $\sqrt{\det(J J^T)}$"
+        ax.plot(self.s, w, ".-", color="#ef6c00", lw=1, ms=3, label=label)
         for t in self.thresholds(("singularity",), "", "manipulability_min"):
             ax.axhline(t, color="#c62828", ls="--", lw=1, label=f"minimum {t:g}")
         ax.set_ylabel("manipulability")
