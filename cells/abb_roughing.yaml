@@ -53,7 +53,7 @@ obstacles:
   # towards the robot). The feed runs along the wheel's surface velocity (+x over the top), so on
   # the heel and the first side (waypoints ~30-150) the last's forepart reaches out over the hood
   # top; with the joint-limit objective alone it runs into it (about -14 mm), the clearance
-  # objective keeps it out (about 21 mm).
+  # objective keeps it out (about 18 mm).
   - {name: machine_housing, box_mm: [320, 360, 150], pose: {xyz: [1050, 210, 125], rpy_deg: [0, 0, 0]}}
   - {name: wheel_hood_top, box_mm: [150, 90, 12], pose: {xyz: [1125, 150, 486], rpy_deg: [0, 0, 0]}}
   - {name: wheel_hood_back, box_mm: [12, 90, 260], pose: {xyz: [1186, 150, 356], rpy_deg: [0, 0, 0]}}
@@ -66,10 +66,11 @@ process:
 optimize:
   strategy: most_critical
   # a stronger null-space step than the default 1: with two redundant degrees of freedom only, the
-  # clearance push at the default gain let the last reach 6 mm into the hood top (gain 3: 7-9 mm
-  # clearance, gains 4-6 about 17-25 mm); at 8 the null motion adds to the toe turn and breaks
-  # the 5 deg/waypoint step check
-  null_gain: 5
+  # clearance push at gain 1 lets the last reach about 5 mm into the hood top. Gains 3 / 4 / 5 / 6
+  # converge with min clearance 12 / 18 / 21 / 25 mm; the larger the gain, the harder the push
+  # where the forepart enters the hood's influence zone (waypoint ~26: joint 4 steps 3.6 deg at 4,
+  # 4.8 deg at 5), and at 8 it breaks the 5 deg/waypoint step check there
+  null_gain: 4
   objectives: [joint_limits, clearance, singularity]
   # as the PA-10 cell: a wide band keeps the flange roll (joint 6) away from its limits
   joint_limit_margin_deg: 30
