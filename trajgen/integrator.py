@@ -312,11 +312,46 @@ class NullSpaceIntegrator:
         for qv in qv_seeds:
             q = np.concatenate([q_home, qv])
             q, ev, _, _ = self.converge(q, P0, self.settings.seed_iterations)
+            q, ev = self.settle(q, P0, ev, self.settings.seed_iterations)
             score = self._score(q, ev)
             if best is None or score > best[0]:
                 best = (score, q)
         assert best is not None
         return best[1]
+
+    def settle(
+        self, q: np.ndarray, P: pin.SE3, ev: TaskEvaluation, iterations: int, patience: int = 50
+    ) -> tuple[np.ndarray, TaskEvaluation]:
+        """Keep stepping at the fixed target P while a margin is at or past its threshold.
+
+        The closed loop of :meth:`converge` stops as soon as the task is tracked, which can leave
+        a joint (a light virtual joint above all) out of its range or a body too close. While the
+        worst criticality of the optimised objectives is ≥ 1, the null-space motion goes on
+        (tracking the task), until every criticality is below 1, the worst has not improved for
+        ``patience`` steps, or after ``iterations`` steps; then the task is tightened again.
+        """
+        if not self.objectives:
+            return q, ev
+        names = {o.name for o in self.objectives}
+
+        def worst_of(q, ev):
+            return max((v.criticality for k, v in self.measure(q, ev).items() if k in names), default=0.0)
+
+        worst = best = worst_of(q, ev)
+        if worst < 1.0:
+            return q, ev
+        since = k = 0
+        while worst >= 1.0 and k < iterations and since < patience:
+            q, _, _ = self.step(q, P, False, ev)
+            ev = self.task.evaluate(q, P)
+            worst = worst_of(q, ev)
+            if worst < best - 1e-6:
+                best, since = worst, 0
+            else:
+                since += 1
+            k += 1
+        q, ev, _, _ = self.converge(q, P, iterations)
+        return q, ev
 
     def _score(self, q: np.ndarray, ev: TaskEvaluation) -> float:
         """Larger is better: tracked, then the smallest margin (1 − criticality)."""
