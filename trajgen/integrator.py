@@ -173,7 +173,8 @@ class NullSpaceIntegrator:
         llt = eigenpy.LLT(H)
         WJt = llt.solve(J.T)  # H⁻¹ Jᵀ
         solve = self._damped_inverse(J @ WJt)  # (J H⁻¹ Jᵀ + λ² I)⁻¹, λ = 0 away from singularities
-        dq = WJt @ solve(e)
+        dq_task = WJt @ solve(e)
+        dq = dq_task
         active = None
         grad, crit = None, 0.0
         if self.objectives:
@@ -194,12 +195,27 @@ class NullSpaceIntegrator:
                 grad = None
         if relaxed:
             dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad, dq)
-        # trust region
-        over = max(abs(a) / b for a, b in zip(dq.tolist(), self._max_step_l, strict=True))
-        if over > 1.0:
-            dq = dq / over
+        dq = self._trust_region(dq_task, dq - dq_task)
         self.steps += 1
         return q + dq, ev, active
+
+    def _trust_region(self, dq_task: np.ndarray, dq_null: np.ndarray) -> np.ndarray:
+        """The step inside the per-joint trust region |Δq_j| ≤ m_j, the null-space part trimmed first.
+
+        If the task part fits, the null-space part is scaled by the largest α ∈ [0, 1] with
+        |Δq_task,j + α Δq_null,j| ≤ m_j for every j (the task step is kept whole, so tracking does
+        not slow down when the null motion is strong); otherwise the whole step is scaled down.
+        """
+        t, z, m = dq_task.tolist(), dq_null.tolist(), self._max_step_l
+        if max(abs(a) / b for a, b in zip(t, m, strict=True)) >= 1.0:
+            dq = dq_task + dq_null
+            over = max(abs(a) / b for a, b in zip(dq.tolist(), m, strict=True))
+            return dq / over if over > 1.0 else dq
+        alpha = 1.0
+        for tj, zj, mj in zip(t, z, m, strict=True):
+            if zj != 0.0 and abs(tj + zj) > mj:
+                alpha = min(alpha, (mj - math.copysign(1.0, zj) * tj) / abs(zj))
+        return dq_task + alpha * dq_null if alpha < 1.0 else dq_task + dq_null
 
     def _damped_inverse(self, A: np.ndarray):
         """b ↦ (A + λ² I)⁻¹ b for a symmetric positive semi-definite A (k × k).
@@ -564,6 +580,7 @@ class _PathRun:
         while self.next < len(poses):
             i = self.next
             P = poses[i]
+            moving = None  # the objective acting in the last sub-step towards this waypoint
             if i > 0:
                 prev = poses[i - 1]
                 dp = np.linalg.norm(P.translation - prev.translation)
@@ -575,8 +592,10 @@ class _PathRun:
                         prev.rotation @ pin.exp3(a * dR),
                         (1.0 - a) * prev.translation + a * P.translation,
                     )
-                    q, _, _ = integ.step(q, Pa, relaxed)
+                    q, _, moving = integ.step(q, Pa, relaxed)
             q, ev, it, active = integ.converge(q, P, st.max_iterations, relaxed)
+            if not it:
+                active = moving
             margins = integ.measure(q, ev)
             # on-line adaptation (paper §4): relax the tolerated orientation components
             # while the most critical objective cannot be held, restore them when possible
@@ -586,13 +605,15 @@ class _PathRun:
                 if not relaxed and worst >= 1.0:
                     relaxed = True
                     self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "relax"})
-                    q, ev, it2, active = integ.converge(q, P, st.max_iterations, True)
+                    q, ev, it2, again = integ.converge(q, P, st.max_iterations, True)
+                    active = again if it2 else active
                     it += it2
                     margins = integ.measure(q, ev)
                 elif relaxed and ((worst < 0.5 and tilt < 0.1 * st.relax_tolerance) or tilt > st.relax_tolerance):
                     relaxed = False
                     self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "restore"})
-                    q, ev, it2, active = integ.converge(q, P, st.max_iterations, False)
+                    q, ev, it2, again = integ.converge(q, P, st.max_iterations, False)
+                    active = again if it2 else active
                     it += it2
                     margins = integ.measure(q, ev)
             tilt_err = float(np.linalg.norm(ev.error[list(st.relax_rows)])) if st.relax_rows else 0.0
