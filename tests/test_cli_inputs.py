@@ -34,9 +34,14 @@ def path_text(src: Path) -> str:
         (lambda d: d["robot"].__setitem__("flange", "nope"), "robot.flange"),
         (lambda d: d["process"].__setitem__("tool", "brush"), "process.tool"),
         (lambda d: d["optimize"].__setitem__("objectives", ["joint_limits", "luck"]), "optimize.objectives"),
+        (lambda d: d["tools"]["disc"].__setitem__("virtual_inertia", {"phi": 0.1, "theta": 1}),
+         "tools.disc.virtual_inertia.theta"),
+        (lambda d: d["tools"]["disc"].__setitem__("virtual_inertia", {"gamma": -1}),
+         "tools.disc.virtual_inertia.gamma"),
     ],
     ids=["missing-key", "unknown-key", "wrong-shape", "wrong-type", "torus-r-ge-R", "inverted-range",
-         "pose-shape", "missing-file", "unknown-frame", "unknown-tool", "unknown-objective"],
+         "pose-shape", "missing-file", "unknown-frame", "unknown-tool", "unknown-objective",
+         "inertia-unknown-joint", "inertia-negative"],
 )
 def test_bad_cell_exits_2_naming_the_key(tmp_path, roughing_cell, roughing_path, edit, expect):
     cell = write_cell_variant(tmp_path, roughing_cell, edit)
@@ -102,3 +107,14 @@ def test_invalid_yaml_names_the_line(tmp_path, roughing_path):
     cell.write_text("name: x\nrobot: [unclosed\n")
     res = run(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "broken.yaml" in res.output and "line" in res.output
+
+
+def test_virtual_inertia_per_joint(tmp_path, roughing_cell, roughing_path):
+    from trajgen.build import build_setup
+    from trajgen.job import JobRequest
+
+    cell = write_cell_variant(tmp_path, roughing_cell,
+                              lambda d: d["tools"]["disc"].__setitem__("virtual_inertia", {"gamma": 0.25}))
+    s = build_setup(JobRequest(cell, roughing_path, tmp_path / "out"))
+    assert list(s.tool.joint_names) == ["phi", "gamma"]
+    assert s.integrator.Hv.tolist() == [1e-3, 0.25]  # phi keeps the default

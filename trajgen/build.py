@@ -165,7 +165,7 @@ def build_setup(req) -> Setup:
         relax_rows=(3, 4) if tilt_tol > 0 else (),
         relax_tolerance=tilt_tol,
     )
-    hv = np.full(tool.n, spec.virtual_inertia)
+    hv = np.array([spec.inertia_of(j) for j in tool.joint_names])
     integrator = NullSpaceIntegrator(task, objectives, monitors, hv, settings)
     integrator.on_target = target.set
     seeds = _virtual_seeds(tool, opt.seeds)

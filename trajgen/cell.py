@@ -67,7 +67,13 @@ class ToolSpec:
     tilt: float = 0.0
     tilt_tolerance: float = 0.0
     mesh: MeshRef | None = None
-    virtual_inertia: float = 1e-3
+    virtual_inertia: float | dict[str, float] = 1e-3  # H_v: one value, or one per virtual joint name
+
+    def inertia_of(self, joint: str) -> float:
+        """H_v of one virtual joint (kg m² for angles, kg for lengths: it only weights the inverse)."""
+        if isinstance(self.virtual_inertia, dict):
+            return float(self.virtual_inertia.get(joint, 1e-3))
+        return float(self.virtual_inertia)
 
 
 @dataclass
@@ -476,8 +482,18 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
         tilt=np.radians(s.number("tilt_deg", required=False, default=0.0, lo=-89.0, hi=89.0)),
         tilt_tolerance=float(np.radians(tilt_tol)),
         mesh=_mesh(s, _units(s)),
-        virtual_inertia=s.number("virtual_inertia", required=False, default=1e-3, lo=0.0, lo_open=True),
+        virtual_inertia=_virtual_inertia(s, names),
     )
+
+
+def _virtual_inertia(s: _Section, names: tuple[str, ...]) -> float | dict[str, float]:
+    """``virtual_inertia``: one positive number for every virtual joint, or a mapping joint → number."""
+    if not isinstance(s.raw("virtual_inertia", required=False), dict):
+        return s.number("virtual_inertia", required=False, default=1e-3, lo=0.0, lo_open=True)
+    vi = s.section("virtual_inertia")
+    assert vi is not None
+    vi.allow(*names)
+    return {j: vi.number(j, lo=0.0, lo_open=True) for j in names if vi.has(j)}
 
 
 def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
