@@ -19,6 +19,10 @@ Method (lengths in mm, last frame of :mod:`trajgen.cad.last`):
 6. Order: counter-clockwise seen from above (+z), starting at the heel back or the toe tip:
    the point, among those within 8 mm of the rearmost (foremost) x, closest to the middle of
    their y range.
+7. Optional refinement (``max_turn_deg``, off by default): where the contact frame turns by more
+   than ``max_turn_deg`` between neighbours (:func:`frame_turn_deg`), points are inserted between
+   them (:func:`_refine_turns`) until every neighbour pair turns by at most ``max_turn_deg`` or the
+   spacing reaches ``TURN_FLOOR_MM``; the even points of steps 4–6 are kept unchanged.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import math
 import networkx as nx
 import numpy as np
 import trimesh
+from scipy.interpolate import CubicSpline
 
 from ..errors import InputError
 from ..pathfile import PathData
@@ -37,12 +42,15 @@ from .surface import (
     SOLE_ANGLE_DEG,
     Surface,
     flat_bottom_area,
+    orthonormal_tangents,
     resample_closed,
     smooth_closed,
     tangents_closed,
 )
 
 FRAME_NOTE = "origin top centre of the last (cone); +x heel->toe; +z up (sole at -z); y = z x x"
+TURN_FLOOR_MM = 0.1  # smallest spacing the max_turn_deg refinement makes (mm)
+TURN_MAX_ROUNDS = 12  # refinement rounds (each splits every offending pair; turns shrink about as 1/k)
 
 
 def feather_edge(mesh: trimesh.Trimesh, surface: Surface | None = None, file: str | None = None) -> np.ndarray:
@@ -136,6 +144,85 @@ def margin_line(surface: Surface, feather: np.ndarray, margin_mm: float, substep
     return p
 
 
+def frame_turn_deg(normals: np.ndarray, tangents: np.ndarray, closed: bool = True) -> np.ndarray:
+    """Rotation angle (deg) between consecutive contact frames F_i of a path (DESIGN.md §2).
+
+    F_i = [x, y, z] with z = −n_i, x = t_i made orthogonal to z, y = z × x; the angle of
+    F_iᵀ F_{i+1} is arccos((trace − 1)/2). Element i is the pair i → i+1; for a ``closed`` loop
+    the last element is the closing pair last → first (m values), otherwise m − 1 values.
+    """
+    z = -np.asarray(normals, float)
+    z = z / np.linalg.norm(z, axis=1)[:, None]
+    x = orthonormal_tangents(np.asarray(tangents, float), z)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z], axis=2)  # columns x, y, z
+    R2 = np.roll(R, -1, axis=0) if closed else R[1:]
+    R1 = R if closed else R[:-1]
+    trace = np.einsum("nij,nij->n", R1, R2)
+    return np.degrees(np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0)))
+
+
+def _refine_turns(
+    surface: Surface,
+    line: np.ndarray,
+    normals: np.ndarray,
+    tangents: np.ndarray,
+    smooth: np.ndarray,
+    normal_smoothing_mm: float,
+    ds: float,
+    max_turn_deg: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Insert surface points where neighbouring frames turn by more than ``max_turn_deg`` (deg).
+
+    The even loop (N points, spacing ``ds`` mm, first point not repeated) is parametrised by
+    its index u ∈ [0, N). A pair (u_a, u_b) whose frames turn by θ > ``max_turn_deg`` is split
+    into k = ceil(θ / max_turn_deg) equal parameter steps (fewer when a step would fall under
+    ``TURN_FLOOR_MM``); the new points are the periodic cubic spline through the even points at
+    those u, projected onto the mesh (closest point); their normals are the same smoothed normals
+    (:meth:`Surface.normals`, ``normal_smoothing_mm``); their feed tangents are the central
+    differences of the smoothed line S (``smooth``) taken as S(u + 1) − S(u − 1) with S linear
+    between the even samples — at the even points exactly the unrefined tangents, in between their
+    linear blend — made orthogonal to n. Rounds repeat (at most ``TURN_MAX_ROUNDS``) until no pair
+    can be split. The even points, their normals and tangents are kept unchanged.
+
+    Returns (points, normals, tangents, u, rounds).
+    """
+    n_even = len(line)
+    closed_line = np.vstack([line, line[:1]])
+    spline = CubicSpline(np.arange(n_even + 1, dtype=float), closed_line, bc_type="periodic")
+    diff = np.roll(smooth, -1, axis=0) - np.roll(smooth, 1, axis=0)  # raw central differences D_i
+    du_floor = TURN_FLOOR_MM / ds
+
+    def raw_tangent(u: np.ndarray) -> np.ndarray:
+        i0 = np.floor(u).astype(np.int64)
+        a = (u - i0)[:, None]
+        return (1.0 - a) * diff[i0 % n_even] + a * diff[(i0 + 1) % n_even]
+
+    u = np.arange(n_even, dtype=float)
+    P, Nrm, T = line.copy(), normals.copy(), tangents.copy()
+    rounds = 0
+    while rounds < TURN_MAX_ROUNDS:
+        ang = frame_turn_deg(Nrm, T)
+        gap = np.diff(np.append(u, float(n_even)))
+        k = np.ceil(ang / max_turn_deg - 1e-9)
+        k = np.minimum(k, np.floor(gap / du_floor + 1e-9))
+        split = np.nonzero((ang > max_turn_deg) & (k >= 2))[0]
+        if len(split) == 0:
+            break
+        rounds += 1
+        new_u = np.concatenate([u[i] + gap[i] * np.arange(1, int(k[i])) / k[i] for i in split])
+        new_p, _, _ = surface.project(spline(new_u))
+        new_n = surface.normals(new_p, normal_smoothing_mm)
+        new_t = orthonormal_tangents(raw_tangent(new_u), new_n)
+        u = np.concatenate([u, new_u])
+        order = np.argsort(u, kind="stable")
+        u = u[order]
+        P = np.vstack([P, new_p])[order]
+        Nrm = np.vstack([Nrm, new_n])[order]
+        T = np.vstack([T, new_t])[order]
+    return P, Nrm, T, u, rounds
+
+
 def roughing_path(
     mesh: trimesh.Trimesh,
     margin_mm: float = 3.0,
@@ -143,6 +230,7 @@ def roughing_path(
     start: str = "heel",
     normal_smoothing_mm: float = 15.0,
     file: str | None = None,
+    max_turn_deg: float | None = None,
 ) -> PathData:
     """Closed roughing loop ``margin_mm`` (geodesic) above the feather edge, on the mesh surface.
 
@@ -153,6 +241,14 @@ def roughing_path(
     from above, starting at ``start`` (``heel``: rearmost point, ``toe``: foremost point).
     The first point is not repeated at the end: the loop closes by one spacing.
     ``file`` only names the mesh in error messages.
+
+    ``max_turn_deg`` (deg, default None: off): after the even resampling, where the contact frame
+    (z = −n, x = t; :func:`frame_turn_deg`) turns by more than this between neighbours, points are
+    inserted on the surface between them (:func:`_refine_turns`) until every pair turns by at most
+    ``max_turn_deg`` or the spacing reaches ``TURN_FLOOR_MM`` (0.1 mm). The even points stay, the
+    start point and the closed loop too; spacing is then at most the even spacing. The header records
+    the option, the spacing range (``spacing_min_mm``, ``spacing_max_mm``), the largest turn left
+    and, when the floor stopped the refinement, ``max_turn_unmet``. Off, the output is unchanged.
     """
     if start not in ("heel", "toe"):
         raise InputError(f"start must be 'heel' or 'toe', got '{start}'", file, key="start")
@@ -163,6 +259,8 @@ def roughing_path(
             file,
             key="spacing_mm",
         )
+    if max_turn_deg is not None and not (math.isfinite(max_turn_deg) and max_turn_deg > 0):
+        raise InputError(f"expected max_turn_deg > 0, got {max_turn_deg}", file, key="max_turn_deg")
     surface = Surface(mesh)
     feather = feather_edge(mesh, surface, file)
     line = margin_line(surface, feather, margin_mm)
@@ -175,17 +273,45 @@ def roughing_path(
     normals = surface.normals(line, normal_smoothing_mm)
     # feed directions from the smoothed line: the projected points carry the mesh's facets, whose
     # few-degree kinks would become joint-space jitter and slow the retimed feed
-    tangents = tangents_closed(smooth_closed(line, 3.0 / ds), normals)
+    smooth = smooth_closed(line, 3.0 / ds)
+    tangents = tangents_closed(smooth, normals)
     perimeter = float(np.linalg.norm(np.diff(np.vstack([line, line[:1]]), axis=0), axis=1).sum())
+    refine: dict[str, str] = {}
+    if max_turn_deg is not None:
+        turn_before = frame_turn_deg(normals, tangents)
+        n_even = len(line)
+        line, normals, tangents, _, rounds = _refine_turns(
+            surface, line, normals, tangents, smooth, normal_smoothing_mm, ds, max_turn_deg
+        )
+        turn = frame_turn_deg(normals, tangents)
+        seg = np.linalg.norm(np.roll(line, -1, axis=0) - line, axis=1)
+        refine = {
+            "max_turn_deg": f"{max_turn_deg:g}",
+            "turn_refinement": f"{len(line) - n_even} points inserted ({rounds} refinement rounds) where the frame "
+            f"turned by more than {max_turn_deg:g} deg (up to {turn_before.max():.2f} deg between the {n_even} even "
+            f"points); spline through the even points, projected; spacing floor {TURN_FLOOR_MM:g} mm",
+            "spacing_min_mm": f"{seg.min():.4f}",
+            "spacing_max_mm": f"{seg.max():.4f}",
+            "frame_turn_max_deg": f"{turn.max():.3f}",
+        }
+        unmet = turn > max_turn_deg + 1e-9
+        if unmet.any():
+            refine["max_turn_unmet"] = (
+                f"{int(unmet.sum())} pairs still turn more than {max_turn_deg:g} deg (up to {turn.max():.3f}) "
+                f"at the {TURN_FLOOR_MM:g} mm spacing floor or after {TURN_MAX_ROUNDS} rounds"
+            )
     header = {
         "operation": "roughing",
         "frame_convention": FRAME_NOTE,
         "margin_mm": f"{margin_mm:g}",
         "spacing_mm": f"{ds:.4f}",
+        **refine,
         "normal_smoothing_mm": f"{normal_smoothing_mm:g}",
         "start": start,
         "direction": "counter-clockwise seen from +z (top)",
-        "closed": "yes (last point -> first point is one spacing; first point not repeated)",
+        "closed": "yes (last point -> first point is one spacing; first point not repeated)"
+        if not refine
+        else "yes (last point -> first point is at most one spacing; first point not repeated)",
         "perimeter_mm": f"{perimeter:.3f}",
         **grading_basis(mesh).to_header(),
     }

@@ -59,6 +59,12 @@ def path() -> None:
     "--normal-smoothing-mm", type=float, default=15.0, show_default=True, help="Neighbourhood radius for normals."
 )
 @click.option("--start", type=click.Choice(["heel", "toe"]), default="heel", show_default=True)
+@click.option(
+    "--max-turn-deg",
+    type=float,
+    default=None,
+    help="Insert points where the contact frame turns by more than this between neighbours (deg; default: off).",
+)
 @_mesh_options
 def roughing_cmd(
     mesh: Path,
@@ -67,6 +73,7 @@ def roughing_cmd(
     spacing_mm: float,
     normal_smoothing_mm: float,
     start: str,
+    max_turn_deg: float | None,
     units: str,
     up: str | None,
     forward: str | None,
@@ -80,9 +87,18 @@ def roughing_cmd(
         start=start,
         normal_smoothing_mm=normal_smoothing_mm,
         file=str(mesh),
+        max_turn_deg=max_turn_deg,
     )
     write_path(out, p, hdr)
-    click.echo(f"wrote {out}: {len(p)} waypoints, perimeter {p.header['perimeter_mm']} mm")
+    msg = f"wrote {out}: {len(p)} waypoints, perimeter {p.header['perimeter_mm']} mm"
+    if max_turn_deg is not None:
+        msg += (
+            f", spacing {p.header['spacing_min_mm']}-{p.header['spacing_max_mm']} mm, "
+            f"largest frame turn {p.header['frame_turn_max_deg']} deg"
+        )
+        if "max_turn_unmet" in p.header:
+            msg += f" (not met: {p.header['max_turn_unmet']})"
+    click.echo(msg)
 
 
 @path.command("raster")
