@@ -41,7 +41,7 @@ def make_model(out: Path, name: str, params: LastParams) -> trimesh.Trimesh:
     folder = out / name
     mesh = make_last(params)
     write_stl(folder / "last.stl", mesh)
-    rough = roughing_path(mesh, margin_mm=3.0, spacing_mm=1.5)
+    rough = roughing_path(mesh, margin_mm=3.0, spacing_mm=1.5, max_turn_deg=ROUGHING_MAX_TURN_DEG.get(name))
     write_path(folder / "roughing.csv", rough, last_header(params, name))
     return mesh
 
@@ -93,6 +93,12 @@ MODELS = {
         size=43.0,
     ),
 }
+
+# Roughing refinement where the contact frame turns fast (roughing_path's max_turn_deg, deg), per model.
+# The court last's pointed toe turns the frame by up to 5.9 deg per 1.5 mm, and the PA-10 job broke the
+# 5 deg joint-step check there (W2); at 3 deg the toe gets 40 more points and the step stays under 3.3 deg.
+# The reference last stays even (byte-identical sample, the demo's path); the boot last converges as it is.
+ROUGHING_MAX_TURN_DEG: dict[str, float] = {"court_last": 3.0}
 
 # id, model, size, operation, cell, path, tool  (paths relative to cad_samples/)
 MANIFEST = [
