@@ -71,6 +71,11 @@ optimize:
   # where the forepart enters the hood's influence zone (waypoint ~26: joint 4 steps 3.6 deg at 4,
   # 4.8 deg at 5), and at 8 it breaks the 5 deg/waypoint step check there
   null_gain: 4
+  # the closed-loop corrections at a waypoint take the null step only as often as there were
+  # sub-steps to it (later ones only past a threshold): with the strong gain, a waypoint that
+  # needs several corrections otherwise gets several null steps at once (the boot last's joint 4
+  # jumped 5.5 deg at waypoint 26, where the hood's zone starts; with this it converges)
+  correction_null_steps: sub_steps
   objectives: [joint_limits, clearance, singularity]
   # as the PA-10 cell: a wide band keeps the flange roll (joint 6) away from its limits
   joint_limit_margin_deg: 30

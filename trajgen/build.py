@@ -154,6 +154,7 @@ def build_setup(req) -> Setup:
         step=opt.step,
         gain=opt.gain,
         null_gain=opt.null_gain,
+        correction_null_steps=opt.correction_null_steps,
         max_step=max_step,
         max_null_step=max_null,
         max_iterations=opt.max_iterations,

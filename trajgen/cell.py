@@ -118,6 +118,7 @@ class OptimizeSpec:
     step: float = 0.002
     gain: float = 1.0
     null_gain: float = 1.0
+    correction_null_steps: str = "all"  # "all" | "sub_steps": which corrections at a waypoint take the null step
     max_iterations: int = 60
     seeds: int = 1
     allowed_contacts: list[tuple[str, str]] = field(default_factory=list)
@@ -544,7 +545,7 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     s.allow(
         "strategy", "objectives", "weights", "joint_limit_margin_deg", "clearance_min_mm",
         "clearance_influence_mm", "manipulability_min", "singularity", "max_joint_step_deg", "tolerance",
-        "step_mm", "gain", "null_gain", "max_iterations", "seeds", "allowed_contacts",
+        "step_mm", "gain", "null_gain", "correction_null_steps", "max_iterations", "seeds", "allowed_contacts",
     )
     o.strategy = s.string(
         "strategy", required=False, default=o.strategy, choices=("most_critical", "weighted")
@@ -573,6 +574,7 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     o.step = s.number("step_mm", False, 2.0, lo=0, lo_open=True) * 1e-3
     o.gain = s.number("gain", False, 1.0, lo=0, lo_open=True, hi=1.0)
     o.null_gain = s.number("null_gain", False, 1.0, lo=0.0)
+    o.correction_null_steps = s.string("correction_null_steps", False, "all", choices=("all", "sub_steps"))
     o.max_iterations = s.integer("max_iterations", False, 60, lo=1)
     o.seeds = s.integer("seeds", False, 1, lo=1)
     ac = s.raw("allowed_contacts", required=False, default=[])

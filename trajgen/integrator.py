@@ -18,8 +18,13 @@ so a light virtual mechanism cannot make H⁻¹∇p explode, and the null step l
 the projected step's length grows as c², c = criticality ≤ 2).
 
 Between waypoints the target moves in sub-steps of at most ``step`` (position linear,
-orientation slerp). At each waypoint a few closed-loop corrections bring the error
-under half the tolerance; then the convergence checks of DESIGN.md §3 are recorded.
+orientation slerp), each with its null-space step. At each waypoint a few closed-loop
+corrections bring the error under half the tolerance, each with its null step too; with
+``correction_null_steps = "sub_steps"`` only as many of them as there were sub-steps take the
+full null step, later ones only while an objective is at or past its threshold (null-space
+motion then grows with path progress, not with the number of corrections a hard waypoint
+needs, which can make joints jump there). Then the convergence checks of DESIGN.md §3 are
+recorded.
 """
 
 from __future__ import annotations
@@ -48,6 +53,9 @@ class IntegratorSettings:
     step_angle: float = math.radians(2.0)  # max target rotation per sub-step (rad)
     gain: float = 1.0  # K: share of the error removed per step
     null_gain: float = 1.0  # k of eq. 18 (scales the normalised null step)
+    # which closed-loop corrections at a waypoint take the full null step: "all", or "sub_steps"
+    # (as many as there were sub-steps to the waypoint; later ones only past a threshold)
+    correction_null_steps: str = "all"
     max_step: np.ndarray | None = None  # per-joint trust region (rad or m) per step
     max_null_step: np.ndarray | None = None  # per-joint null-space step (rad or m)
     max_iterations: int = 60  # closed-loop corrections per waypoint
@@ -149,11 +157,18 @@ class NullSpaceIntegrator:
 
     # -- one step ---------------------------------------------------------------------
     def step(
-        self, q: np.ndarray, P: pin.SE3, relaxed: bool = False, ev: TaskEvaluation | None = None
+        self,
+        q: np.ndarray,
+        P: pin.SE3,
+        relaxed: bool = False,
+        ev: TaskEvaluation | None = None,
+        null: bool = True,
     ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
         """One redundancy-resolution step at q towards the target P. Returns (q_next, eval, active).
 
         ``ev`` may pass the task evaluated at (q, P) already; the returned one is at q, not q_next.
+        ``null=False``: the objective's null step only when it is at or past its threshold
+        (criticality ≥ 1); the task step (tracked tilt rows included) as always.
         """
         st = self.settings
         n = self.n
@@ -181,7 +196,7 @@ class NullSpaceIntegrator:
             ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
             values = self._objective_values(ctx)
             grad, crit, active = self._select(values)
-            if crit > 0.0 and np.any(grad):
+            if (crit > 0.0 if null else crit >= 1.0) and np.any(grad):
                 z = -llt.solve(grad)
                 zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p), N = I − J̄ J
                 zl = zn.tolist()
@@ -298,16 +313,27 @@ class NullSpaceIntegrator:
 
     # -- the path ---------------------------------------------------------------------
     def converge(
-        self, q: np.ndarray, P: pin.SE3, iterations: int, relaxed: bool = False
+        self,
+        q: np.ndarray,
+        P: pin.SE3,
+        iterations: int,
+        relaxed: bool = False,
+        null_steps: int | None = None,
     ) -> tuple[np.ndarray, TaskEvaluation, int, ObjectiveValue | None]:
-        """Closed-loop corrections at a fixed target until the error is below half the tolerance."""
+        """Closed-loop corrections at a fixed target until the error is below half the tolerance.
+
+        ``null_steps``: how many corrections take the objectives' full null step (None: all);
+        later ones take it only while an objective is at or past its threshold. Along the path
+        this is the number of sub-steps to the waypoint, so that the null-space motion grows
+        with path progress, not with the number of corrections a hard waypoint needs.
+        """
         if self.on_target is not None:
             self.on_target(P)
         ev = self.task.evaluate(q, P)
         active = None
         it = 0
         while it < iterations and not self._tight(ev, relaxed):
-            q, _, active = self.step(q, P, relaxed, ev)
+            q, _, active = self.step(q, P, relaxed, ev, null_steps is None or it < null_steps)
             ev = self.task.evaluate(q, P)
             it += 1
         return q, ev, it, active
@@ -580,7 +606,8 @@ class _PathRun:
         while self.next < len(poses):
             i = self.next
             P = poses[i]
-            moving = None  # the objective acting in the last sub-step towards this waypoint
+            moving = None  # the objective acting in the last sub-step towards this waypoint (metrics)
+            k = 1
             if i > 0:
                 prev = poses[i - 1]
                 dp = np.linalg.norm(P.translation - prev.translation)
@@ -593,9 +620,9 @@ class _PathRun:
                         (1.0 - a) * prev.translation + a * P.translation,
                     )
                     q, _, moving = integ.step(q, Pa, relaxed)
-            q, ev, it, active = integ.converge(q, P, st.max_iterations, relaxed)
-            if not it:
-                active = moving
+            budget = k if st.correction_null_steps == "sub_steps" else None
+            q, ev, it, fixing = integ.converge(q, P, st.max_iterations, relaxed, null_steps=budget)
+            active = fixing if fixing is not None and fixing.criticality > 0.0 else moving
             margins = integ.measure(q, ev)
             # on-line adaptation (paper §4): relax the tolerated orientation components
             # while the most critical objective cannot be held, restore them when possible
@@ -605,15 +632,13 @@ class _PathRun:
                 if not relaxed and worst >= 1.0:
                     relaxed = True
                     self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "relax"})
-                    q, ev, it2, again = integ.converge(q, P, st.max_iterations, True)
-                    active = again if it2 else active
+                    q, ev, it2, _ = integ.converge(q, P, st.max_iterations, True, null_steps=budget)
                     it += it2
                     margins = integ.measure(q, ev)
                 elif relaxed and ((worst < 0.5 and tilt < 0.1 * st.relax_tolerance) or tilt > st.relax_tolerance):
                     relaxed = False
                     self.adaptations.append({"waypoint": i, "s_mm": float(s_mm[i]), "event": "restore"})
-                    q, ev, it2, again = integ.converge(q, P, st.max_iterations, False)
-                    active = again if it2 else active
+                    q, ev, it2, _ = integ.converge(q, P, st.max_iterations, False, null_steps=budget)
                     it += it2
                     margins = integ.measure(q, ev)
             tilt_err = float(np.linalg.norm(ev.error[list(st.relax_rows)])) if st.relax_rows else 0.0

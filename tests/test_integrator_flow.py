@@ -1,5 +1,6 @@
-"""Start selection of NullSpaceIntegrator.run: a failing start stops at its first failing waypoint,
-and the result is the same as integrating the chosen start in one go (real PA-10 cell)."""
+"""NullSpaceIntegrator's flow on the real PA-10 cell: start selection (a failing start stops at its
+first failing waypoint; the result equals integrating the chosen start in one go), the tilt rows'
+priority step, and which closed-loop corrections take the null step."""
 
 from __future__ import annotations
 
@@ -100,3 +101,22 @@ def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
         Jt = ev.jacobian[[3, 4]]
         r = ev.error[[3, 4]] - Jt @ dq
         assert np.linalg.norm(r - Jt @ dq_t) < np.linalg.norm(r)  # the tilt residual shrinks
+
+
+def test_corrections_without_null_budget_take_no_null_step_below_threshold(tmp_path):
+    """converge(null_steps=0) moves only along the task while every objective is below its threshold:
+    the same configuration as the plain closed loop without objectives; with null_steps=None it differs."""
+    s = setup_for(tmp_path, 5)
+    integ = s.integrator
+    q0 = integ.seed(s.poses[0], s.robot.home, s.qv_seeds)
+    P = s.poses[1]
+    margins = integ.measure(q0, s.task.evaluate(q0, P))
+    assert 0.0 < max(m.criticality for m in margins.values()) < 1.0  # something acts, nothing is past
+    q_budget, ev, it, _ = integ.converge(q0.copy(), P, 60, null_steps=0)
+    assert it > 0 and ev.position_error <= 0.5 * integ.settings.tol_position
+    plain = setup_for(tmp_path, 5, objectives=[]).integrator
+    q_plain, _, it_plain, _ = plain.converge(q0.copy(), P, 60)
+    np.testing.assert_allclose(q_budget, q_plain, atol=1e-12)
+    assert it_plain == it
+    q_full, _, _, _ = integ.converge(q0.copy(), P, 60)
+    assert np.abs(q_full - q_budget).max() > 1e-6
