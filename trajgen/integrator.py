@@ -188,8 +188,7 @@ class NullSpaceIntegrator:
         llt = eigenpy.LLT(H)
         WJt = llt.solve(J.T)  # H⁻¹ Jᵀ
         solve = self._damped_inverse(J @ WJt)  # (J H⁻¹ Jᵀ + λ² I)⁻¹, λ = 0 away from singularities
-        dq_task = WJt @ solve(e)
-        dq = dq_task
+        dq = WJt @ solve(e)
         active = None
         grad, crit = None, 0.0
         if self.objectives:
@@ -210,27 +209,18 @@ class NullSpaceIntegrator:
                 grad = None
         if relaxed:
             dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad, dq)
-        dq = self._trust_region(dq_task, dq - dq_task)
+        dq = self._trust_region(dq)
         self.steps += 1
         return q + dq, ev, active
 
-    def _trust_region(self, dq_task: np.ndarray, dq_null: np.ndarray) -> np.ndarray:
-        """The step inside the per-joint trust region |Δq_j| ≤ m_j, the null-space part trimmed first.
+    def _trust_region(self, dq: np.ndarray) -> np.ndarray:
+        """The step scaled as a whole into the per-joint trust region |Δq_j| ≤ m_j.
 
-        If the task part fits, the null-space part is scaled by the largest α ∈ [0, 1] with
-        |Δq_task,j + α Δq_null,j| ≤ m_j for every j (the task step is kept whole, so tracking does
-        not slow down when the null motion is strong); otherwise the whole step is scaled down.
+        (Trimming the null-space part first, keeping the task part whole, was tried: it starved
+        the finishing roller's light virtual joint s of null motion at the pass ends.)
         """
-        t, z, m = dq_task.tolist(), dq_null.tolist(), self._max_step_l
-        if max(abs(a) / b for a, b in zip(t, m, strict=True)) >= 1.0:
-            dq = dq_task + dq_null
-            over = max(abs(a) / b for a, b in zip(dq.tolist(), m, strict=True))
-            return dq / over if over > 1.0 else dq
-        alpha = 1.0
-        for tj, zj, mj in zip(t, z, m, strict=True):
-            if zj != 0.0 and abs(tj + zj) > mj:
-                alpha = min(alpha, (mj - math.copysign(1.0, zj) * tj) / abs(zj))
-        return dq_task + alpha * dq_null if alpha < 1.0 else dq_task + dq_null
+        over = max(abs(a) / b for a, b in zip(dq.tolist(), self._max_step_l, strict=True))
+        return dq / over if over > 1.0 else dq
 
     def _damped_inverse(self, A: np.ndarray):
         """b ↦ (A + λ² I)⁻¹ b for a symmetric positive semi-definite A (k × k).
