@@ -194,3 +194,18 @@ def test_point_tool_swap_loses_the_roller_redundancy(tmp_path):
     assert all(f["where"] in rep["joints"] for f in limits)  # robot joints, no virtual joint exists
     assert min(f["waypoint"] for f in limits) > 0  # the start is reachable; the path runs out of range
     assert not (out / "program.csv").exists()
+
+
+def test_roller_holds_its_virtual_joint_through_the_first_pass_ends(tmp_path):
+    """The felt roller's light s is kept in range across the first two pass ends of the polishing
+    raster (waypoints ~61 and ~123), where the feed turns fast and the strong null step (null_gain 8)
+    does the holding; integrator only (the head would end mid-move for a full job)."""
+    from trajgen.build import build_setup
+    from trajgen.job import JobRequest
+
+    path = head_of_path(tmp_path, REF / "polishing.csv", 130)
+    s = build_setup(JobRequest(ABB, path, tmp_path / "unused", tool="roller"))
+    res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    assert res.converged, res.failures
+    k = list(s.tool.joint_names).index("s")
+    assert np.all(np.abs(res.q[:, s.robot.n + k]) <= 0.110 + 1e-9)  # the 220 mm roller's ±110 mm
