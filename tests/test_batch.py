@@ -439,7 +439,7 @@ def test_manifest_errors_are_reported_all_at_once_before_any_job(tmp_path, data)
         read_manifest(missing_col)
     assert exc.value.problems == [
         "line 1: unknown column(s) 'colour'; expected some of id, cell, path, mesh, model, operation, size, "
-        "from_size, system, tool, formats, margin_mm, spacing_mm, step_mm, workpiece",
+        "from_size, system, tool, formats, margin_mm, spacing_mm, step_mm, max_turn_deg, workpiece",
         "line 1: missing column 'cell'",
     ]
     js = data / "bad.json"
@@ -495,3 +495,41 @@ def test_the_bundled_sample_manifest_validates():
         assert f"# size: {j.system.upper()} {j.from_size:g}" in j.path.read_text()
     graded = [j for j in man.jobs if j.size != j.from_size]
     assert graded and all(j.size is not None for j in graded)
+
+
+def test_max_turn_deg_reaches_the_roughing_derivation_and_only_there(tmp_path, data):
+    """max_turn_deg is a roughing derivation parameter: it enters the job's recipe (and so its skip
+    key) only when given, is refused for raster operations and for path jobs, and must be positive."""
+    _cells(data)
+    _path(data, "a.csv", 8)
+    (data / "m").mkdir()
+    (data / "m" / "last.stl").write_bytes((SAMPLES / "court_last" / "last.stl").read_bytes())
+    man = _manifest(data, [
+        "id,cell,path,mesh,operation,max_turn_deg",
+        "r,cells/ok/pa10_roughing.yaml,,m/last.stl,roughing,3",
+        "plain,cells/ok/pa10_roughing.yaml,,m/last.stl,roughing,",
+    ])
+    jobs = {j.id: j for j in read_manifest(man).jobs}
+    assert jobs["r"].derive["max_turn_deg"] == 3.0
+    assert "max_turn_deg" not in jobs["plain"].derive
+    bad = _manifest(data, [
+        "id,cell,path,mesh,operation,max_turn_deg",
+        "x,cells/ok/pa10_roughing.yaml,,m/last.stl,polishing,3",
+        "y,cells/ok/pa10_roughing.yaml,a.csv,,,3",
+        "z,cells/ok/pa10_roughing.yaml,,m/last.stl,roughing,-1",
+    ], "bad.csv")
+    with pytest.raises(ManifestError) as exc:
+        read_manifest(bad)
+    assert exc.value.problems == [
+        "line 2: max_turn_deg does not apply to operation 'polishing'",
+        "line 3: max_turn_deg applies only to a mesh job (a path is used as given)",
+        "line 4: max_turn_deg must be a positive number (deg), got '-1'",
+    ]
+    # the derived path honours it (the worker's derivation, as a batch job runs it)
+    from trajgen.batch.worker import prepare_path
+    from trajgen.pathfile import read_path
+
+    (tmp_path / "job_r").mkdir()
+    p = read_path(prepare_path(jobs["r"], tmp_path / "job_r"))
+    assert p.header["max_turn_deg"] == "3"
+    assert float(p.header["frame_turn_max_deg"]) <= 3.0 + 1e-6

@@ -28,6 +28,8 @@ formats        no        program formats, separated by spaces or ``;`` (default:
 margin_mm      no        roughing: margin above the feather edge (mm)
 spacing_mm     no        roughing: waypoint spacing; raster: pass spacing (mm)
 step_mm        no        raster: waypoint step along a pass (mm)
+max_turn_deg   no        roughing: densify where neighbouring contact frames turn by more
+                         than this (deg; see ``trajgen path roughing --max-turn-deg``)
 workpiece      no        ``job``: collision-check against the job's own last (the ``mesh``, or
                          ``<model>/last.stl``), graded to ``size`` like the path — the default
                          when the job has a last; ``cell``: keep the cell's ``workpiece.mesh``
@@ -50,8 +52,9 @@ from ..errors import InputError
 
 COLUMNS = (
     "id", "cell", "path", "mesh", "model", "operation", "size", "from_size", "system",
-    "tool", "formats", "margin_mm", "spacing_mm", "step_mm", "workpiece",
+    "tool", "formats", "margin_mm", "spacing_mm", "step_mm", "max_turn_deg", "workpiece",
 )
+_DERIVE_KEYS = ("margin_mm", "spacing_mm", "step_mm", "max_turn_deg")
 SYSTEMS = ("eu", "uk", "us")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 RESERVED_IDS = ("summary.csv", "summary.json")
@@ -276,8 +279,9 @@ def _number(row: dict, key: str, where: str, problems: list[str]) -> float | Non
     except ValueError:
         v = math.nan
     if not math.isfinite(v) or v < 0 or (v == 0 and key != "margin_mm"):
+        unit = "deg" if key.endswith("_deg") else "mm"
         problems.append(f"{where}: {key} must be a {'non-negative' if key == 'margin_mm' else 'positive'} "
-                        f"number (mm), got '{text}'")
+                        f"number ({unit}), got '{text}'")
         return None
     return v
 
@@ -343,16 +347,18 @@ def _job(row: dict, where: str, root: Path, problems: list[str]) -> BatchJob | N
                             f"expected one of {', '.join(OPERATIONS)}")
         else:
             derive = dict(OPERATIONS[operation], operation=operation)
-            for key in ("margin_mm", "spacing_mm", "step_mm"):
+            for key in _DERIVE_KEYS:
                 v = _number(row, key, where, problems)
                 if v is None:
                     continue
-                if key not in derive:
+                if key == "max_turn_deg" and derive["kind"] == "roughing":
+                    derive[key] = v  # only when given: the skip key of other jobs stays as it was
+                elif key not in derive:
                     problems.append(f"{where}: {key} does not apply to operation '{operation}'")
                 else:
                     derive[key] = v
     else:
-        for key in ("margin_mm", "spacing_mm", "step_mm"):
+        for key in _DERIVE_KEYS:
             if row.get(key):
                 problems.append(f"{where}: {key} applies only to a mesh job (a path is used as given)")
     size, sys_a = _size(row.get("size", ""), where, "size", problems)

@@ -59,7 +59,7 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
         d = job.derive or {}
         if d["kind"] == "roughing":
             path = roughing_path(mesh, margin_mm=d["margin_mm"], spacing_mm=d["spacing_mm"],
-                                 file=str(job.mesh))
+                                 max_turn_deg=d.get("max_turn_deg"), file=str(job.mesh))
         else:
             path = raster_path(mesh, d["region"], spacing_mm=d["spacing_mm"], step_mm=d["step_mm"],
                                tilt_tol_deg=d["tilt_tol_deg"], speed_mm_s=d["speed_mm_s"], file=str(job.mesh))
