@@ -118,3 +118,23 @@ def test_virtual_inertia_per_joint(tmp_path, roughing_cell, roughing_path):
     s = build_setup(JobRequest(cell, roughing_path, tmp_path / "out"))
     assert list(s.tool.joint_names) == ["phi", "gamma"]
     assert s.integrator.Hv.tolist() == [1e-3, 0.25]  # phi keeps the default
+
+
+def test_objectives_and_strategy_overrides(tmp_path, roughing_cell, roughing_path):
+    import json
+
+    from .conftest import head_of_path
+
+    res = run(["run", str(roughing_cell), str(roughing_path), "--out", str(tmp_path / "x"), "--objectives", "luck"])
+    assert res.exit_code == 2 and "--objectives" in res.output and "'luck'" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "x").exists()
+    head = head_of_path(tmp_path, roughing_path, 10)
+    out = tmp_path / "jl"
+    res = run(["run", str(roughing_cell), str(head), "--out", str(out), "--no-report",
+               "--objectives", "joint_limits", "--strategy", "weighted"])
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["objectives"] == ["joint_limits"] and rep["strategy"] == "weighted"
+    assert res.exit_code == (0 if rep["status"] == "ok" else 3)
+    res = run(["run", str(roughing_cell), str(head), "--out", str(tmp_path / "none"), "--no-report",
+               "--objectives", "none"])
+    assert json.loads((tmp_path / "none" / "report.json").read_text())["objectives"] == []

@@ -19,14 +19,25 @@ from ..job import JobRequest, run_job
 @click.option("--no-report", is_flag=True, help="Skip the HTML report.")
 @click.option("--stamp", default=None, help="Provenance timestamp written into program headers.")
 @click.option("--json", "as_json", is_flag=True, help="Print report.json to stdout.")
-def run(cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json) -> None:
+@click.option(
+    "--objectives", default=None, metavar="LIST",
+    help="Override optimize.objectives: comma-separated names (joint_limits, clearance, singularity), "
+    "or 'none'.",
+)
+@click.option(
+    "--strategy", type=click.Choice(["most_critical", "weighted"]), default=None,
+    help="Override optimize.strategy.",
+)
+def run(
+    cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json, objectives, strategy
+) -> None:
     """Generate the joint program for one CAD path on one cell.
 
     Exit 0 ok, 2 bad input, 3 not converged (report.json says why; no program written).
     """
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
-        report_html=not no_report, stamp=stamp,
+        report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
     )
     res = run_job(req)
     if as_json:
@@ -42,3 +53,21 @@ def run(cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_j
             err=True,
         )
     sys.exit(res.exit_code)
+
+
+def _objective_list(text: str | None) -> list[str] | None:
+    """``--objectives``: None (the cell's), [] for 'none', else the validated names in order."""
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return []
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    known = ("joint_limits", "clearance", "singularity")
+    bad = [t for t in names if t not in known]
+    if bad or not names:
+        raise click.BadParameter(
+            f"unknown objective(s) {', '.join(map(repr, bad)) or repr(text)}; expected a comma-separated list "
+            f"of {', '.join(known)}, or 'none'",
+            param_hint="'--objectives'",
+        )
+    return names
