@@ -120,3 +120,22 @@ def test_corrections_without_null_budget_take_no_null_step_below_threshold(tmp_p
     assert it_plain == it
     q_full, _, _, _ = integ.converge(q0.copy(), P, 60)
     assert np.abs(q_full - q_budget).max() > 1e-6
+
+
+@pytest.mark.parametrize("qv_deg", [(-150.0, 0.0), (-85.0, 50.0)])
+def test_settle_clears_the_margins_left_by_the_seed_loop(tmp_path, qv_deg):
+    """From a virtual seed far out of range the closed loop tracks the first waypoint but leaves an
+    objective past its threshold (φ at −230°, or the wrist near its singularity); settle keeps the
+    task tracked and brings every criticality under 1. A seed that is already clear is left alone."""
+    s = setup_for(tmp_path, 5)
+    integ = s.integrator
+    P0 = s.poses[0]
+    q = np.concatenate([s.robot.home, np.radians(qv_deg)])
+    q1, ev1, _, _ = integ.converge(q, P0, integ.settings.seed_iterations)
+    assert max(v.criticality for v in integ.measure(q1, ev1).values()) >= 1.0
+    q2, ev2 = integ.settle(q1.copy(), P0, ev1, integ.settings.seed_iterations)
+    assert max(v.criticality for v in integ.measure(q2, ev2).values()) < 1.0
+    assert ev2.position_error <= 0.5 * integ.settings.tol_position
+    assert ev2.orientation_error <= 0.5 * integ.settings.tol_orientation
+    q3, _ = integ.settle(q2.copy(), P0, ev2, integ.settings.seed_iterations)
+    np.testing.assert_array_equal(q3, q2)
