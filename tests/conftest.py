@@ -49,3 +49,13 @@ def head_of_path(tmp_path: Path, src: Path, rows: int) -> Path:
     out = tmp_path / f"head{rows}_{src.name}"
     out.write_text("\n".join(head + body[: rows + 1]) + "\n")
     return out
+
+
+def long_path(dst: Path, src: Path, laps: int = 3) -> Path:
+    """``src``'s waypoints repeated ``laps`` times (a closed loop run round again): a job that takes
+    many seconds, for tests that must catch a job while it runs (kills, timeouts)."""
+    lines = src.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    body = [ln for ln in lines if not ln.startswith("#")]
+    dst.write_text("\n".join(head + body[:1] + body[1:] * laps) + "\n")
+    return dst

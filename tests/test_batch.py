@@ -19,7 +19,7 @@ from trajgen.batch import ManifestError, read_manifest, run_batch
 from trajgen.batch.runner import _clean_leftovers
 from trajgen.cli import cli
 
-from .conftest import ROOT, SAMPLES, head_of_path, write_cell_variant
+from .conftest import ROOT, SAMPLES, head_of_path, long_path, write_cell_variant
 
 ROUGHING = SAMPLES / "reference_last" / "roughing.csv"
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -350,10 +350,10 @@ def test_two_concurrent_batches_one_refuses(tmp_path, data):
 
 
 def test_an_overrunning_job_is_stopped_and_the_batch_goes_on(tmp_path, data):
-    """The full sample path (425 waypoints) cannot finish in 2 s: its worker is killed and
+    """Three laps of the sample path cannot finish in 2 s: its worker is killed and
     replaced, and the next job (a bad path file, an input error) still gets its own record."""
     _cells(data)
-    (data / "full.csv").write_bytes(ROUGHING.read_bytes())
+    long_path(data / "full.csv", ROUGHING)
     (data / "bad.csv").write_text(
         "# trajgen-path 1\nx,y,z,nx,ny,nz,tx,ty,tz\n0,0,0,0,0,0,1,0,0\n1,0,0,0,0,1,1,0,0\n"
     )
@@ -375,7 +375,7 @@ def test_an_overrunning_job_is_stopped_and_the_batch_goes_on(tmp_path, data):
 def test_a_worker_killed_by_a_signal_is_recorded_as_a_crash(tmp_path, data):
     _cells(data)
     _path(data, "short.csv", 8)
-    (data / "full.csv").write_bytes(ROUGHING.read_bytes())
+    long_path(data / "full.csv", ROUGHING)
     man = _manifest(data, ["id,cell,path", "full,cells/ok/pa10_roughing.yaml,full.csv",
                            "short,cells/ok/pa10_roughing.yaml,short.csv"])
     out = tmp_path / "out"

@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from trajgen.batch import read_manifest, run_batch
 from trajgen.cli import cli
 
+from .conftest import long_path
 from .test_batch import ROUGHING, STABLE, _alive, _cells, _job_files, _manifest, _path, _summary
 
 distributed = pytest.importorskip("distributed")
@@ -139,7 +140,7 @@ def test_dask_run_writes_what_a_local_run_writes(tmp_path, data, scheduler):
 def test_a_job_process_killed_on_a_worker_is_a_crash_and_the_batch_goes_on(tmp_path, data, scheduler):
     _cells(data)
     _path(data, "short.csv", 8)
-    (data / "full.csv").write_bytes(ROUGHING.read_bytes())  # 425 waypoints: runs long enough to be killed
+    long_path(data / "full.csv", ROUGHING)  # three laps: runs long enough to be killed
     man = _manifest(data, ["id,cell,path", "short,cells/ok/pa10_roughing.yaml,short.csv",
                            "full,cells/ok/pa10_roughing.yaml,full.csv"])
     out = tmp_path / "out"
@@ -175,7 +176,7 @@ def test_a_job_process_killed_on_a_worker_is_a_crash_and_the_batch_goes_on(tmp_p
 
 def test_a_lost_dask_worker_is_a_crash_and_the_cluster_goes_on(tmp_path, data, scheduler):
     _cells(data)
-    (data / "full.csv").write_bytes(ROUGHING.read_bytes())
+    long_path(data / "full.csv", ROUGHING)
     man = _manifest(data, ["id,cell,path", "full,cells/ok/pa10_roughing.yaml,full.csv"])
     out = tmp_path / "out"
     batch = _Batch(man, out, scheduler)
