@@ -159,11 +159,6 @@ def run_job(req: JobRequest) -> JobResult:
             raise RuntimeError(f"verification could not read the job just written: {exc}") from exc
         timings["verify"] = time.perf_counter() - t4
         report["verify"] = {"ok": check.ok, "violations": len(check.violations)}
-        cl = check.summary.get("clearance")
-        if cl is not None and cl.worst is not None:
-            # the exact geometry over waypoints and program samples (metrics' figure: the optimiser's
-            # fast, conservative geometry at the waypoints); the influence distance when nothing came closer
-            report["verify"]["min_clearance_mm_exact"] = round(float(cl.worst), 3)
         if not check.ok:
             return not_converged(check.failures())
         atomic_write_text(out / "report.json", _dump(report))
