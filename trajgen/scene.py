@@ -516,12 +516,12 @@ class CollisionScene:
         n = self.robot.n
         self._lipschitz: np.ndarray | None = None
         revolute = all(model.joints[j].shortname().startswith("JointModelR") for j in range(1, model.njoints))
-        self._joint_mask = np.zeros((model.njoints, n), dtype=bool)  # [j, k]: joint k moves joint j's body
+        moves = np.zeros((model.njoints, n), dtype=bool)  # [j, k]: joint k moves joint j's body
         for j in range(1, model.njoints):
             for k in model.supports[j]:
                 if k > 0:
-                    self._joint_mask[j, model.joints[k].idx_v] = True
-        self._support_cols = [np.nonzero(row)[0].tolist() for row in self._joint_mask]
+                    moves[j, model.joints[k].idx_v] = True
+        self._support_cols = [np.nonzero(row)[0].tolist() for row in moves]  # for the gradients
         if not revolute or model.nv != n:
             return
 
@@ -540,8 +540,8 @@ class CollisionScene:
         reaches = [reach(b) for b in self._bodies]
         L = np.zeros((len(self._pairs_a), n))
         for k, (i, j) in enumerate(zip(self._pairs_a.tolist(), self._pairs_b.tolist(), strict=True)):
-            ma = self._joint_mask[self._bodies[i].joint]  # row 0 (the universe) is all False
-            mb = self._joint_mask[self._bodies[j].joint]
+            ma = moves[self._bodies[i].joint]  # row 0 (the universe) is all False
+            mb = moves[self._bodies[j].joint]
             L[k] = np.where(ma & ~mb, reaches[i], 0.0) + np.where(mb & ~ma, reaches[j], 0.0)
         self._lipschitz = L
         self.reset_cache()
@@ -633,15 +633,6 @@ class CollisionScene:
             if b.exact is b.fast:
                 self._placed.add((k, not exact))
         return obj
-
-    def point_jacobian(self, joint: int | None, point_world: np.ndarray) -> np.ndarray:
-        """World positional Jacobian (3 × n) of a point moving with ``joint`` (zeros for None).
-
-        Valid after :meth:`update` (any query calls it).
-        """
-        if joint is None or joint == 0:
-            return np.zeros((3, self.robot.n))
-        return self.robot.point_jacobian(joint, point_world)
 
     def distance_gradient(self, pair: PairDistance) -> np.ndarray:
         """∂d/∂q_r (n,) of a pair's distance at the last placement: nᵀ (J_a(p_a) − J_b(p_b)).
