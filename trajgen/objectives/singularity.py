@@ -110,22 +110,21 @@ class SingularityObjective:
         """w(q): √det(J Jᵀ), or |det| of the wrist's joint axes (``wrist_only``)."""
         q = np.asarray(q, dtype=float)
         if self.wrist_only:
-            return abs(self._wrist(q)[0])
+            return abs(_triple(*self._wrist_axes(q)[1]))
         return self._w_of(np.asarray(self.jacobian_fn(q), dtype=float))
 
     def _w_of(self, J: np.ndarray) -> float:
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
-    def _wrist(self, q: np.ndarray, gradient: bool = False) -> tuple[float, list[float] | None]:
-        """D = a_i · (a_j × a_k) of the wrist axes at q, and ∂D/∂q_r (robot joints) if asked."""
-        model, data = self.robot.model, self._data
-        pin.computeJointJacobians(model, data, q[: self.n])
-        axes = data.J[3:6].T.tolist()  # joint k's unit axis (base frame), after the joints before it
-        a = [axes[k] for k in self.wrist_joints]
-        D = _triple(*a)
-        if not gradient:
-            return D, None
-        g = [0.0] * self.n
+    def _wrist_axes(self, q: np.ndarray) -> tuple[list[list[float]], list[list[float]]]:
+        """Every robot joint's unit axis (base frame) at q, and the three wrist axes a_i, a_j, a_k."""
+        pin.computeJointJacobians(self.robot.model, self._data, q[: self.n])
+        axes = self._data.J[3:6].T.tolist()  # joint k's axis, after the joints before it
+        return axes, [axes[k] for k in self.wrist_joints]
+
+    def _wrist_gradient(self, axes: list[list[float]], a: list[list[float]], size: int) -> np.ndarray:
+        """∂w/∂q (``size``,) of w = |D|, D = a_i · (a_j × a_k): sign(D) Σ_m det[…, a_l × a_m, …]."""
+        g = np.zeros(size)
         for l_, carried in enumerate(self._carried):
             if not carried or len(carried) == 3:
                 continue  # turns none, or all three together: D unchanged
@@ -134,16 +133,14 @@ class SingularityObjective:
                 b = list(a)
                 b[m] = _cross(al, a[m])
                 g[l_] += _triple(*b)
-        return D, g
+        return np.sign(_triple(*a)) * g
 
     def manipulability_gradient(self, q: np.ndarray, step: float | None = None) -> np.ndarray:
         """∂w/∂q (n + n_v,): analytic for the wrist form, central differences (step h) for the full one."""
         q = np.asarray(q, dtype=float)
-        g = np.zeros(q.shape[0])
         if self.wrist_only:
-            D, gD = self._wrist(q, gradient=True)
-            g[: self.n] = np.sign(D) * np.asarray(gD)
-            return g
+            return self._wrist_gradient(*self._wrist_axes(q), q.shape[0])
+        g = np.zeros(q.shape[0])
         h = self.step if step is None else float(step)
         for k in range(q.shape[0]):
             dq = np.zeros_like(q)
@@ -155,10 +152,9 @@ class SingularityObjective:
         """p, ∂p/∂q, criticality at ``ctx.q``."""
         q = np.asarray(ctx.q, dtype=float)
         where = "wrist" if self.wrist_only else "task"
-        gD = None
         if self.wrist_only:
-            D, gD = self._wrist(q, gradient=ctx.need_gradient)
-            w = abs(D)
+            axes, a = self._wrist_axes(q)
+            w = abs(_triple(*a))
         else:  # the step already has J(q): reuse it for w(q); the gradient needs J elsewhere
             w = self._w_of(ctx.jacobian) if ctx.jacobian is not None else self.manipulability(q)
         short = self.w_act - w
@@ -167,11 +163,8 @@ class SingularityObjective:
             return ObjectiveValue(self.name, 0.0, grad, 0.0, w, self.w_min, where)
         value = 0.5 * short * short / self.w_act**2
         if ctx.need_gradient:
-            if gD is not None:
-                grad[: self.n] = np.sign(D) * np.asarray(gD)
-            else:
-                grad = self.manipulability_gradient(q)
-            grad *= -short / self.w_act**2
+            dw = self._wrist_gradient(axes, a, q.shape[0]) if self.wrist_only else self.manipulability_gradient(q)
+            grad = -short / self.w_act**2 * dw
         crit = max(0.0, short / (self.w_act - self.w_min))
         return ObjectiveValue(self.name, value, grad, crit, w, self.w_min, where)
 
