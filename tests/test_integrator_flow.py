@@ -94,7 +94,9 @@ def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
         solve = integ._damped_inverse(J @ WJt)
         grad = rng.normal(0.0, 1.0, integ.dof) * 50.0  # any objective gradient, badly scaled on purpose
         dq = WJt @ solve(ev.error[integ.relaxed_rows])
-        dq_t = integ._tilt_step(ev, llt, J, WJt, solve, grad, dq)
+        w = llt.solve(grad)
+        w = w - WJt @ solve(J @ w)  # N_J H⁻¹ g, as the step hands it over
+        dq_t = integ._tilt_step(ev, llt, J, WJt, solve, grad, w, dq)
         assert np.abs(dq_t).max() > 1e-6
         np.testing.assert_allclose(J @ dq_t, 0.0, atol=1e-9 * max(1.0, np.abs(dq_t).max()))
         assert abs(grad @ dq_t) <= 1e-9 * np.linalg.norm(grad) * np.linalg.norm(dq_t) * 10

@@ -190,7 +190,7 @@ class NullSpaceIntegrator:
         solve = self._damped_inverse(J @ WJt)  # (J H⁻¹ Jᵀ + λ² I)⁻¹, λ = 0 away from singularities
         dq = WJt @ solve(e)
         active = None
-        grad, crit = None, 0.0
+        grad, w = None, None  # the acting objective's gradient and its projection N H⁻¹ ∇p
         if self.objectives:
             ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
             values = self._objective_values(ctx)
@@ -203,12 +203,9 @@ class NullSpaceIntegrator:
                 # skip a projection that is numerically nothing (no redundancy left for p)
                 if zmax > 0.0 and max(map(abs, zl)) > 1e-9 * max(map(abs, z.tolist())):
                     dq = dq + (st.null_gain * _ramp(crit) / zmax) * zn
-                else:
-                    grad = None
-            else:
-                grad = None
+                    w = -zn
         if relaxed:
-            dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad, dq)
+            dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad if w is not None else None, w, dq)
         dq = self._trust_region(dq)
         self.steps += 1
         return q + dq, ev, active
@@ -247,7 +244,9 @@ class NullSpaceIntegrator:
 
         return solve
 
-    def _tilt_step(self, ev: TaskEvaluation, llt, J: np.ndarray, WJt: np.ndarray, solve, grad, dq: np.ndarray):
+    def _tilt_step(
+        self, ev: TaskEvaluation, llt, J: np.ndarray, WJt: np.ndarray, solve, grad, w, dq: np.ndarray
+    ) -> np.ndarray:
         """Orientation tracking of the relaxed (tilt) rows as the lowest-priority task (eqs. 25–26).
 
         Priorities: the remaining task rows J (primary), the critical objective's gradient g
@@ -262,19 +261,21 @@ class NullSpaceIntegrator:
         (J_t N_A H⁻¹ (J_t N_A)ᵀ + λ²I)⁻¹ lies in the range of N_A). The tolerance is kept by the
         adaptation (restore when the tilt passes it). The step is bounded per joint by the
         null-step trust region.
+
+        ``grad`` and ``w`` = N_J H⁻¹ g (the step's own projection of g) are None when no objective
+        acts.
         """
         st = self.settings
         rr = list(st.relax_rows)
         Jt = ev.jacobian[rr]
         r = ev.error[rr] * st.gain - Jt @ dq
-        JtN = Jt - (Jt @ WJt) @ solve(J)  # J_t N_J, N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J
+        sJ = solve(J)  # (J H⁻¹ Jᵀ)⁻¹ J
+        JtN = Jt - (Jt @ WJt) @ sJ  # J_t N_J, N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J
         if grad is not None:
-            # N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g: also keep gᵀΔq = 0
-            w = llt.solve(grad)
-            w = w - WJt @ solve(J @ w)
+            # N_A = N_J − w gᵀN_J / (gᵀw): also keep gᵀΔq = 0
             gw = float(grad @ w)
             if gw > 1e-12 * float(grad @ grad):
-                gN = grad - (grad @ WJt) @ solve(J)
+                gN = grad - (grad @ WJt) @ sJ
                 JtN = JtN - np.outer(Jt @ w, gN) / gw
         WB = llt.solve(JtN.T)  # H⁻¹ (J_t N_A)ᵀ
         dq_t = WB @ self._damped_inverse(JtN @ WB)(r)
