@@ -256,15 +256,15 @@ def _metrics(setup: Setup, result: IntegrationResult) -> dict:
 def _clearance_beyond_influence(setup: Setup, qr: np.ndarray, rho: float, reach: float = 1.0) -> tuple[float, str]:
     """Smallest distance (m) and pair over the waypoint configurations, searched within ``reach`` (m).
 
-    Used when no pair came within the influence distance ρ: if none comes within ``reach`` either,
-    ``reach`` is returned as the (lower-bound) margin with an empty pair.
+    Used when no pair came within the influence distance ρ: if none comes within ``reach`` (or ρ,
+    the larger) either, that distance is returned as the (lower-bound) margin with an empty pair.
     """
-    best, label = reach, ""
+    best, label = max(reach, rho), ""
     for q in qr:
         for pd in setup.scene.distances(q, within=best):
             if pd.distance < best:
                 best, label = pd.distance, pd.label
-    return (best, label) if best > rho or label else (rho, "")
+    return best, label
 
 
 def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> np.ndarray:
