@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import eigenpy
@@ -152,6 +153,8 @@ class NullSpaceIntegrator:
         self._max_step_l = self.max_step.tolist()
         self._max_null_l = self.max_null.tolist()
         self.on_target = None  # callback(P) before each step: objectives that need the target
+        # callback(index, count, s_mm) after each waypoint is integrated (progress displays)
+        self.on_waypoint: Callable[[int, int, float], None] | None = None
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
 
@@ -650,6 +653,8 @@ class _PathRun:
             found = integ.waypoint_failures(rec, self.Q[i - 1] if i else None, q)
             self.raw += found
             self.next = i + 1
+            if integ.on_waypoint is not None:
+                integ.on_waypoint(i, len(poses), float(s_mm[i]))
             if found and stop_at_failure:
                 break
         self.q, self.relaxed = q, relaxed
