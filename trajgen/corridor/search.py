@@ -1,0 +1,544 @@
+"""The global corridor search: sample the hidden redundancy, connect it, find the best sequence.
+
+The paper's method (gradient projection from one start) is local: it cannot tell a stretch
+that is impossible from one that was badly started. This stage looks at the whole path
+first, at a coarser resolution, the way a planning graph does (ROS-Industrial Descartes):
+
+1. **Layers** (:func:`choose_layers`): every k-th waypoint (so that at most
+   ``max_layers`` are used), plus each waypoint where the contact frame has turned by more
+   than ``layer_turn_deg`` since the last layer; the first and last waypoint always.
+2. **Samples** per layer: the virtual joints on a grid over their ranges (the contact
+   place on the wheel, the brush's free roll …), and for each grid cell the robot's
+   inverse-kinematics branches: damped least-squares IK on the contact task with q_v held,
+   from several starts (home, the flange-roll seeds, seeded random configurations within
+   the limits) at the first layer's neutral cell, then carried over the grid and along the
+   layers by continuation (each sample warm-starts the same cell and branch of the next
+   layer). A sample is a configuration meeting the contact task exactly at its waypoint.
+3. **Margins**: joint limits and manipulability at every sample; clearance (python-fcl, the
+   job's own scene) lazily, only on samples of candidate sequences: the dynamic programme of
+   :mod:`trajgen.corridor.graph` is solved with unchecked samples assumed clear, the samples
+   of its best sequence are checked, and it is solved again until its sequence is checked.
+   (Optimistic: when it finds no sequence, none exists at this resolution.)
+4. **Verdict**: a sequence through every layer is the *corridor*; the local integrator
+   follows it. Without one, the layers where no sample meets the limits (or the stretch
+   between two layers that no plausible motion joins) become failures of kind
+   ``infeasible``, with the best margin any sample reached there and the limiting constraint.
+
+It is a sampled search: "infeasible" means no configuration at the grid's resolution
+(``grid_deg`` for the virtual angles, three positions along virtual lengths, the IK branches
+found from the starts), which the report says.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..objectives.base import StepContext
+from .graph import Layer, Solution, best_sequence, layer_edges
+
+
+@dataclass
+class CorridorSettings:
+    """Resolution and budgets of the search (SI: rad, m)."""
+
+    max_layers: int = 32
+    layer_turn: float = math.radians(20.0)  # a layer where the frame turned this much since the last
+    grid_angle: float = math.radians(20.0)  # grid step of angular virtual joints
+    grid_lengths: int = 3  # grid values along a prismatic virtual joint
+    max_cells: int = 30  # grid cells per layer at most (the step grows to fit)
+    random_starts: int = 10  # seeded random robot configurations at the first layer
+    max_branches: int = 4  # IK branches kept per grid cell
+    branch_distance: float = math.radians(20.0)  # two solutions closer than this (max-norm) are one branch
+    ik_iterations: int = 80  # from a start
+    ik_track_iterations: int = 25  # by continuation
+    ik_position_tol: float = 2e-6  # m
+    ik_orientation_tol: float = 2e-5  # rad
+    margin_weight: float = 1.0  # node cost per criticality²
+    virtual_weight: float = 0.05  # edge cost weight of the virtual joints (robot joints 1)
+    max_robot_reach: float = math.radians(45.0)  # per-joint motion between layers at most
+    edge_check: float = math.radians(8.0)  # longer edges are validated by subdivision
+    rounds: int = 60  # lazy clearance rounds before every remaining sample is checked
+    seed: int = 20101  # random starts (fixed: the search is deterministic)
+
+
+@dataclass
+class Corridor:
+    """Outcome of the search.
+
+    ``q`` (L, dof) holds the corridor's configuration at each layer's waypoint when
+    ``found``; ``failures`` the ``infeasible`` stretches when not; ``stats`` the work done.
+    """
+
+    found: bool
+    waypoints: list[int]
+    s_mm: np.ndarray
+    q: np.ndarray | None
+    failures: list[dict]
+    stats: dict = field(default_factory=dict)
+    margins: list[dict] = field(default_factory=list)  # per layer of the corridor: worst margins
+
+    def reference(self, s: float) -> np.ndarray:
+        """The corridor's configuration at path parameter s (mm), linear between layers."""
+        assert self.q is not None
+        S = self.s_mm
+        if s <= S[0]:
+            return self.q[0].copy()
+        if s >= S[-1]:
+            return self.q[-1].copy()
+        k = int(np.searchsorted(S, s, side="right")) - 1
+        a = (s - S[k]) / max(S[k + 1] - S[k], 1e-12)
+        return (1.0 - a) * self.q[k] + a * self.q[k + 1]
+
+    def interpolate(self, s_all: np.ndarray) -> np.ndarray:
+        """The corridor at every waypoint (m, dof), linear in s between layers: the sampled plan
+        alone, as a planning-graph method would execute it (the global-only baseline)."""
+        return np.array([self.reference(float(s)) for s in s_all])
+
+    def summary(self) -> dict:
+        """The part of report.json that says what the search found."""
+        out = {"found": self.found, **self.stats}
+        if self.found and self.margins:
+            out["min_joint_margin_deg"] = round(min(m["joint_margin_deg"] for m in self.margins), 4)
+            cl = [m["clearance_mm"] for m in self.margins if m.get("clearance_mm") is not None]
+            out["min_clearance_mm"] = round(min(cl), 3) if cl else None
+        return out
+
+
+# ---------------------------------------------------------------------------------------
+# layers and grid
+# ---------------------------------------------------------------------------------------
+
+
+def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float) -> list[int]:
+    """Waypoint indices of the layers: every k-th, plus where the frame turns fast; ends included."""
+    m = len(poses)
+    if m <= 2:
+        return list(range(m))
+    k = max(1, math.ceil((m - 1) / max(1, max_layers - 1)))
+    chosen = set(range(0, m, k)) | {m - 1}
+    last = 0
+    for i in range(1, m):
+        if i in chosen:
+            last = i
+            continue
+        ang = float(np.linalg.norm(pin.log3(poses[last].rotation.T @ poses[i].rotation)))
+        if ang > turn:
+            chosen.add(i)
+            last = i
+    return sorted(chosen)
+
+
+def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ...], st: CorridorSettings) -> tuple[
+    np.ndarray, np.ndarray
+]:
+    """Grid cells over the virtual joints' ranges (C, n_v) and the grid step per joint.
+
+    Angular joints at ``grid_angle`` (coarser when the cells would exceed ``max_cells``),
+    prismatic joints at ``grid_lengths`` values; a full-turn range is not sampled twice.
+    """
+    nv = len(lower)
+    if nv == 0:
+        return np.zeros((1, 0)), np.zeros(0)
+    step = st.grid_angle
+    while True:
+        axes, steps = [], []
+        for lo, hi, pr in zip(lower, upper, prismatic, strict=True):
+            span = float(hi - lo)
+            if pr:
+                cnt = max(1, st.grid_lengths) if span > 0 else 1
+            else:
+                full = span >= 2 * math.pi - 1e-9
+                cnt = max(1, math.ceil(span / step - 1e-9) + (0 if full else 1))
+                if full:
+                    axes.append(lo + span * np.arange(cnt) / cnt)
+                    steps.append(span / cnt)
+                    continue
+            axes.append(np.linspace(lo, hi, cnt) if cnt > 1 else np.array([0.5 * (lo + hi)]))
+            steps.append(span / (cnt - 1) if cnt > 1 else span)
+        cells = np.array(np.meshgrid(*axes, indexing="ij")).reshape(nv, -1).T
+        if len(cells) <= st.max_cells or step > math.pi:
+            return cells, np.array(steps)
+        step *= 1.25
+
+
+# ---------------------------------------------------------------------------------------
+# inverse kinematics on the contact task (q_v held)
+# ---------------------------------------------------------------------------------------
+
+
+def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSettings) -> tuple[np.ndarray, bool, int]:
+    """Damped least squares on the robot joints, q_v held: Δq_r = J_rᵀ(J_r J_rᵀ + λ²I)⁻¹ e.
+
+    J = −∂e/∂q (:mod:`trajgen.contact`), so the step removes e to first order. λ² grows with the
+    error (Levenberg–Marquardt style); each step is bounded to 0.3 rad per joint.
+    Returns (q, converged, iterations).
+    """
+    n = task.n
+    q = q.copy()
+    for it in range(iterations + 1):
+        ev = task.evaluate(q, P)
+        e = ev.error
+        pe = math.sqrt(float(e[:3] @ e[:3]))
+        oe = math.sqrt(float(e[3:] @ e[3:]))
+        if pe <= st.ik_position_tol and oe <= st.ik_orientation_tol:
+            return q, True, it
+        if it == iterations:
+            break
+        Jr = ev.jacobian[:, :n]
+        lam2 = 1e-6 + 1e-2 * float(e @ e)
+        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * np.eye(6), e)
+        big = float(np.abs(dq).max())
+        if big > 0.3:
+            dq *= 0.3 / big
+        q[:n] += dq
+    return q, False, iterations
+
+
+# ---------------------------------------------------------------------------------------
+# the search
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Sample:
+    q: np.ndarray
+    solved: bool
+    hard: bool = False  # breaks a limit (joint, manipulability; clearance once checked)
+    cost: float = 0.0
+    checked: bool = False  # clearance known
+    clearance: float | None = None
+    worst: tuple[float, str, str, float, float, str] | None = None  # (badness, kind, where, value, thr, unit)
+
+
+class CorridorSearch:
+    """The search over one job's path (the integrator supplies task, monitors and thresholds)."""
+
+    def __init__(self, integ, settings: CorridorSettings | None = None) -> None:
+        self.integ = integ
+        self.task = integ.task
+        self.st = settings or CorridorSettings()
+        self.n = integ.n
+        self.dof = integ.dof
+        mons = {m.name: m for m in integ.monitors}
+        self.joint_limits = mons.get("joint_limits")
+        self.clearance = mons.get("clearance")
+        self.singularity = mons.get("singularity")
+        self.fcl_checks = 0
+        self.ik_solves = 0
+
+    # -- margins of one sample ----------------------------------------------------------
+    def _margins(self, smp: _Sample, P: pin.SE3, with_clearance: bool) -> None:
+        """Joint limits and manipulability now; clearance when asked. Sets hard, cost, worst."""
+        integ, st = self.integ, self.st
+        if not smp.solved:
+            smp.hard = True
+            smp.cost = math.inf
+            ev = self.task.evaluate(smp.q, P)
+            smp.worst = (1e9, "unreachable", "", ev.position_error * 1e3, integ.settings.tol_position * 1e3, "mm")
+            return
+        q = smp.q
+        n = self.n
+        crit = 0.0
+        worst = None
+        bad = False
+        rob = self.task.robot
+        lo, hi = rob.lower, rob.upper
+        m = np.minimum(q[:n] - lo, hi - q[:n])
+        j = int(np.argmin(m))
+        if m[j] < 0.0:
+            bad = True
+            name = rob.joint_names[j]
+            worst = (-float(m[j]) / math.radians(10.0), "joint_limit", name, math.degrees(m[j]), 0.0, "deg")
+        if self.joint_limits is not None:
+            ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
+            crit += self.joint_limits.evaluate(ctx).criticality ** 2
+        if self.singularity is not None:
+            if integ.on_target is not None:
+                integ.on_target(P)
+            ev = self.task.evaluate(q, P)
+            ctx = StepContext(q=q, n=n, robot=rob, jacobian=ev.jacobian, extra={"eval": ev}, need_gradient=False)
+            v = self.singularity.evaluate(ctx)
+            crit += min(v.criticality, 4.0) ** 2
+            if v.margin < integ.settings.manipulability_min:
+                b = (v.threshold - v.margin) / max(v.threshold, 1e-12)
+                bad = True
+                if worst is None or b > worst[0]:
+                    worst = (b, "singularity", v.where, v.margin, v.threshold, "")
+        if with_clearance and self.clearance is not None:
+            self.fcl_checks += 1
+            ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
+            v = self.clearance.evaluate(ctx)
+            smp.checked = True
+            smp.clearance = v.margin
+            crit += min(v.criticality, 4.0) ** 2
+            if v.margin < integ.settings.clearance_min:
+                b = (integ.settings.clearance_min - v.margin) / 0.01
+                bad = True
+                if worst is None or b > worst[0]:
+                    worst = (b, "collision", v.where, v.margin * 1e3, integ.settings.clearance_min * 1e3, "mm")
+        elif self.clearance is None:
+            smp.checked = True
+        smp.hard = bad
+        smp.cost = math.inf if bad else st.margin_weight * crit
+        smp.worst = worst
+
+    # -- sampling -----------------------------------------------------------------------
+    def _first_layer(self, P: pin.SE3, starts: list[np.ndarray], cells: np.ndarray) -> list[list[_Sample]]:
+        """Branches at the neutral cell from every start, then carried over the grid."""
+        st, n, tool = self.st, self.n, self.task.tool
+        rng = np.random.default_rng(st.seed)
+        rob = self.task.robot
+        lo, hi = rob.lower, rob.upper
+        randoms = [lo + (hi - lo) * rng.random(n) for _ in range(st.random_starts)]
+        neutral = int(np.argmin(np.abs(cells - tool.neutral()[None, :]).sum(axis=1))) if tool.n else 0
+        branches: list[np.ndarray] = []
+        for qr in list(starts) + randoms:
+            q0 = np.concatenate([np.clip(qr, lo, hi), cells[neutral]])
+            q, ok, _ = solve_ik(self.task, q0, P, st.ik_iterations, st)
+            self.ik_solves += 1
+            if not ok:
+                continue
+            q[:n] = _wrap_into(q[:n], lo, hi)
+            if all(np.abs(q[:n] - b[:n]).max() > st.branch_distance for b in branches):
+                branches.append(q)
+            if len(branches) >= st.max_branches:
+                break
+        # carry every branch over the grid, nearest cell first, warm-starting from the nearest solved cell
+        order = sorted(range(len(cells)), key=lambda c: (float(np.abs(cells[c] - cells[neutral]).sum()), c))
+        grid: list[list[_Sample]] = [[] for _ in cells]
+        for b in branches:
+            solved_q: dict[int, np.ndarray] = {neutral: b}
+            for c in order:
+                if c == neutral:
+                    grid[c].append(_Sample(b.copy(), True))
+                    continue
+                near = min(solved_q, key=lambda k: (float(np.abs(cells[k] - cells[c]).sum()), k))
+                q0 = solved_q[near].copy()
+                q0[n:] = cells[c]
+                q, ok, _ = solve_ik(self.task, q0, P, st.ik_track_iterations, st)
+                self.ik_solves += 1
+                grid[c].append(_Sample(q, ok))
+                if ok:
+                    solved_q[c] = q
+        return grid
+
+    def search(self, poses: list[pin.SE3], s_mm: np.ndarray, starts: list[np.ndarray]) -> Corridor:
+        """Run the search over the whole path (``starts``: robot configurations to begin IK from)."""
+        t0 = time.perf_counter()
+        st, n, tool = self.st, self.n, self.task.tool
+        wps = choose_layers(poses, st.max_layers, st.layer_turn)
+        cells, steps = virtual_grid(tool.lower, tool.upper, tuple(tool.prismatic), st)
+        grid = self._first_layer(poses[wps[0]], starts, cells)
+        # continuation along the layers: (cell, branch) tracks
+        tracks = [(c, b) for c in range(len(cells)) for b in range(len(grid[c]))]
+        samples: list[list[_Sample]] = [[grid[c][b] for c, b in tracks]]
+        last_good = [s.q.copy() for s in samples[0]]
+        for li in range(1, len(wps)):
+            P = poses[wps[li]]
+            row = []
+            for t in range(len(tracks)):
+                q, ok, _ = solve_ik(self.task, last_good[t], P, st.ik_track_iterations, st)
+                self.ik_solves += 1
+                if ok:
+                    last_good[t] = q
+                row.append(_Sample(q, ok))
+            samples.append(row)
+        for li, row in enumerate(samples):
+            for smp in row:
+                self._margins(smp, poses[wps[li]], with_clearance=False)
+        # edges: per-joint reach between layers
+        mjs = self.integ.settings.max_joint_step
+        reach = []
+        for li in range(len(wps) - 1):
+            k = wps[li + 1] - wps[li]
+            r = np.concatenate([np.full(n, min(k * mjs, st.max_robot_reach)), 2.01 * steps + 1e-9])
+            reach.append(r)
+        weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
+        E = layer_edges(self._layers(samples, wps), reach, weight)
+        sol, rounds = self._lazy_solve(samples, wps, poses, E)
+        stats = {
+            "layers": len(wps),
+            "samples": int(sum(len(r) for r in samples)),
+            "grid_cells": int(len(cells)),
+            "branches": int(len(tracks) // max(1, len(cells))),
+            "ik_solves": self.ik_solves,
+            "clearance_checks": self.fcl_checks,
+            "rounds": rounds,
+        }
+        if sol.indices is not None:
+            pts: list[tuple[int, np.ndarray]] = []
+            margins = []
+            for li, i in enumerate(sol.indices):
+                pts.append((wps[li], samples[li][i].q))
+                margins.append(self._layer_margin(samples[li][i]))
+                if li + 1 < len(wps):
+                    pts.extend(self.via.get((li, i, sol.indices[li + 1]), []))
+            stats["via_points"] = len(pts) - len(wps)
+            stats["seconds"] = round(time.perf_counter() - t0, 3)
+            cw = [w for w, _ in pts]
+            q = np.array([qq for _, qq in pts])
+            return Corridor(True, cw, s_mm[cw].astype(float), q, [], stats, margins)
+        failures = self._diagnose(samples, wps, poses, s_mm, E)
+        stats["seconds"] = round(time.perf_counter() - t0, 3)
+        return Corridor(False, wps, s_mm[wps].astype(float), None, failures, stats)
+
+    def _layer_margin(self, smp: _Sample) -> dict:
+        rob = self.task.robot
+        m = np.minimum(smp.q[: self.n] - rob.lower, rob.upper - smp.q[: self.n]).min()
+        cl = None if smp.clearance is None or self.clearance is None else smp.clearance * 1e3
+        return {"joint_margin_deg": math.degrees(float(m)), "clearance_mm": cl}
+
+    def _layers(self, samples: list[list[_Sample]], wps: list[int]) -> list[Layer]:
+        return [
+            Layer(wps[li], np.array([s.q for s in row]).reshape(len(row), self.dof), np.array([s.cost for s in row]))
+            for li, row in enumerate(samples)
+        ]
+
+    def _lazy_solve(self, samples, wps, poses, E) -> tuple[Solution, int]:
+        """DP with unchecked samples and edges assumed good; check the chosen ones; repeat.
+
+        Samples get their clearance checked; long edges (a joint moving more than
+        ``edge_check`` between two layers) are validated by :meth:`_validate_edge`, and an edge
+        that fails is removed from the graph. The verified intermediate configurations are kept
+        in ``self.via`` for the corridor.
+        """
+        rounds = 0
+        self.via: dict[tuple[int, int, int], list[tuple[int, np.ndarray]]] = {}
+        bad_edges: set[tuple[int, int, int]] = set()
+        while True:
+            rounds += 1
+            sol = best_sequence(self._layers(samples, wps), E)
+            if sol.indices is None:
+                return sol, rounds
+            todo = [(li, i) for li, i in enumerate(sol.indices) if not samples[li][i].checked]
+            if rounds > self.st.rounds:
+                todo = [(li, i) for li, row in enumerate(samples) for i, s in enumerate(row) if not s.checked]
+            for li, i in todo:
+                self._margins(samples[li][i], poses[wps[li]], with_clearance=True)
+            if todo:
+                continue
+            changed = False
+            for li in range(len(wps) - 1):
+                a, b = sol.indices[li], sol.indices[li + 1]
+                key = (li, a, b)
+                if key in self.via or key in bad_edges:
+                    continue
+                via = self._validate_edge(samples[li][a].q, samples[li + 1][b].q, wps[li], wps[li + 1], poses, 0)
+                if via is None:
+                    bad_edges.add(key)
+                    E[li][a, b] = np.inf
+                    changed = True
+                else:
+                    self.via[key] = via
+            if not changed:
+                return sol, rounds
+
+    def _validate_edge(self, qa, qb, wa, wb, poses, depth) -> list[tuple[int, np.ndarray]] | None:
+        """Is the motion from qa (at waypoint wa) to qb (at wb) continuous within the limits?
+
+        An edge whose largest joint motion is at most ``edge_check`` is taken as it is. A longer
+        one is split at the middle waypoint: IK there from the joint-space midpoint (q_v held at
+        its midpoint) must converge close to it (within half the motion), within the limits and
+        clear, and both halves must pass in turn. Returns the verified intermediate
+        configurations (waypoint, q), or None when the edge is not a continuous motion (a
+        posture change that the straight interpolation hides).
+        """
+        st = self.st
+        jump = float(np.abs(qb[: self.n] - qa[: self.n]).max())
+        if jump <= st.edge_check or wb - wa < 2 or depth >= 4:
+            return []
+        m = (wa + wb) // 2
+        a = (m - wa) / (wb - wa)
+        q0 = (1.0 - a) * qa + a * qb
+        q, ok, _ = solve_ik(self.task, q0, poses[m], st.ik_track_iterations, st)
+        self.ik_solves += 1
+        if not ok or float(np.abs(q[: self.n] - q0[: self.n]).max()) > 0.5 * jump + math.radians(2.0):
+            return None
+        smp = _Sample(q, True)
+        self._margins(smp, poses[m], with_clearance=True)
+        if smp.hard:
+            return None
+        left = self._validate_edge(qa, q, wa, m, poses, depth + 1)
+        if left is None:
+            return None
+        right = self._validate_edge(q, qb, m, wb, poses, depth + 1)
+        if right is None:
+            return None
+        return [*left, (m, q), *right]
+
+    def _diagnose(self, samples, wps, poses, s_mm, E) -> list[dict]:
+        """``infeasible`` failures: layers without a sample within the limits, or the break in the chain."""
+        # every sample's clearance is needed for an honest "best margin reached"
+        for li, row in enumerate(samples):
+            for smp in row:
+                if not smp.checked and not smp.hard:
+                    self._margins(smp, poses[wps[li]], with_clearance=True)
+        dead = [li for li, row in enumerate(samples) if not any(math.isfinite(s.cost) for s in row)]
+        out: list[dict] = []
+        stretches: list[tuple[int, int]] = []
+        for li in dead:
+            if stretches and stretches[-1][1] == li - 1:
+                stretches[-1] = (stretches[-1][0], li)
+            else:
+                stretches.append((li, li))
+        for a, b in stretches:
+            cand = [s for li in range(a, b + 1) for s in samples[li] if s.worst is not None]
+            best = min(cand, key=lambda s: s.worst[0]) if cand else None
+            first = wps[a - 1] + 1 if a > 0 else 0
+            last = wps[b + 1] - 1 if b + 1 < len(wps) else wps[b]
+            kind, where, value, thr, unit = ("unreachable", "", 0.0, 0.0, "")
+            if best is not None:
+                _, kind, where, value, thr, unit = best.worst
+            out.append(_infeasible(first, last, wps[a], s_mm, kind, where, value, thr, unit))
+        if not out:
+            # every layer has samples within the limits, but no plausible motion joins two of them
+            sol2 = best_sequence(self._layers(samples, wps), E)
+            a = max(sol2.reached, 0)
+            b = min(a + 1, len(wps) - 1)
+            out.append(
+                _infeasible(
+                    wps[a], wps[b], wps[a], s_mm, "discontinuity", "posture change",
+                    0.0, 0.0, "",
+                )
+            )
+        return out
+
+
+def _infeasible(first, last, at, s_mm, kind, where, value, thr, unit) -> dict:
+    """One ``infeasible`` failure over waypoints first..last, with the limiting constraint."""
+    return {
+        "waypoint": int(first),
+        "s_mm": round(float(s_mm[first]), 3),
+        "last_waypoint": int(last),
+        "last_s_mm": round(float(s_mm[last]), 3),
+        "worst_waypoint": int(at),
+        "kind": "infeasible",
+        "value": round(float(value), 6),
+        "threshold": round(float(thr), 6),
+        "unit": unit,
+        "where": where,
+        "limiting": kind,
+        "count": int(last - first + 1),
+    }
+
+
+def _wrap_into(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Revolute joints turned by ±2π where that brings them inside their limits."""
+    q = q.copy()
+    for j in range(len(q)):
+        for k in (-1, 1, -2, 2):
+            if not lo[j] <= q[j] <= hi[j] and lo[j] <= q[j] + k * 2 * math.pi <= hi[j]:
+                q[j] += k * 2 * math.pi
+                break
+    return q
+
+
+def search_corridor(integ, poses: list[pin.SE3], s_mm: np.ndarray, starts: list[np.ndarray],
+                    settings: CorridorSettings | None = None) -> Corridor:
+    """Run the global corridor search for one job (see the module docstring)."""
+    return CorridorSearch(integ, settings).search(poses, s_mm, starts)
