@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import eigenpy
@@ -41,7 +42,21 @@ import pinocchio as pin
 from .contact import ContactTask, TaskEvaluation
 from .objectives.base import Objective, ObjectiveValue, StepContext
 
-FAILURE_KINDS = ("unreachable", "joint_limit", "collision", "singularity", "discontinuity", "tolerance")
+FAILURE_KINDS = (
+    "unreachable", "joint_limit", "collision", "singularity", "discontinuity", "tolerance", "infeasible",
+)
+
+#: What automatic recovery tries on a failing stretch, in order (factors on ``null_gain``,
+#: ``step`` and the corridor pull, or a value of ``correction_null_steps``). These replace the
+#: per-cell tuning that the bundled cells once needed.
+RECOVERY_SCHEDULE: tuple[dict, ...] = (
+    {"null_gain": 2.0},
+    {"null_gain": 4.0, "correction_null_steps": "sub_steps"},
+    {"null_gain": 2.0, "step": 0.5},
+    {"null_gain": 8.0, "correction_null_steps": "sub_steps", "step": 0.5},
+    {"reference_gain": 4.0, "null_gain": 0.5},
+    {"reference_gain": 2.0, "reference_fast": True},
+)
 
 
 @dataclass
@@ -155,6 +170,11 @@ class NullSpaceIntegrator:
         self.on_target = None  # callback(P) before each step: objectives that need the target
         # callback(index, count, s_mm) after each waypoint is integrated (progress displays)
         self.on_waypoint: Callable[[int, int, float], None] | None = None
+        # the corridor of the global stage: q_ref(s_mm), followed as the lowest-priority task
+        self.reference: Callable[[float], np.ndarray] | None = None
+        self.reference_gain = 0.2  # share of the gap q_ref − q closed per step (in the null space)
+        self.reference_fast = False  # bound the pull by half the step's trust region, not the null step's
+        self.reference_drift = math.radians(20.0)  # farther from the corridor (a robot joint): recover
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
 
@@ -166,12 +186,15 @@ class NullSpaceIntegrator:
         relaxed: bool = False,
         ev: TaskEvaluation | None = None,
         null: bool = True,
+        q_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
         """One redundancy-resolution step at q towards the target P. Returns (q_next, eval, active).
 
         ``ev`` may pass the task evaluated at (q, P) already; the returned one is at q, not q_next.
         ``null=False``: the objective's null step only when it is at or past its threshold
         (criticality ≥ 1); the task step (tracked tilt rows included) as always.
+        ``q_ref``: the corridor's configuration here; the step is pulled towards it in the null
+        space of the task and of the acting objective (:meth:`_reference_step`).
         """
         st = self.settings
         n = self.n
@@ -198,7 +221,10 @@ class NullSpaceIntegrator:
             ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
             values = self._objective_values(ctx)
             grad, crit, active = self._select(values)
-            if (crit > 0.0 if null else crit >= 1.0) and np.any(grad):
+            # following a corridor (chosen for its margins), the objectives step in only at or
+            # past their thresholds; below them the corridor steers the null space
+            follow = q_ref is not None and crit < 1.0
+            if (crit > 0.0 if null else crit >= 1.0) and not follow and np.any(grad):
                 z = -llt.solve(grad)
                 zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p), N = I − J̄ J
                 zl = zn.tolist()
@@ -207,11 +233,38 @@ class NullSpaceIntegrator:
                 if zmax > 0.0 and max(map(abs, zl)) > 1e-9 * max(map(abs, z.tolist())):
                     dq = dq + (st.null_gain * _ramp(crit) / zmax) * zn
                     w = -zn
+        if q_ref is not None:
+            dq = dq + self._reference_step(q, q_ref, WJt, solve, J, grad if w is not None else None, w)
         if relaxed:
             dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad if w is not None else None, w, dq)
         dq = self._trust_region(dq)
         self.steps += 1
         return q + dq, ev, active
+
+    def _reference_step(self, q, q_ref, WJt, solve, J, grad, w) -> np.ndarray:
+        """The pull towards the corridor, as the lowest-priority task::
+
+            Δq_c = N_A z,   z = k_c (q_ref − q)
+
+        with N_A the H-weighted projector onto the null space of the task J and, when an
+        objective acts, of its gradient g (N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g, as in
+        :meth:`_tilt_step`): the corridor steers only the freedom that the task and the critical
+        objective leave, and never fights either to first order. Bounded per joint by the
+        null-step trust region, or (``reference_fast``, a recovery attempt) by half the step's
+        trust region: a corridor may ask for a fast reconfiguration (a 7-axis arm's self-motion)
+        that the objectives' null step could not follow.
+        """
+        z = self.reference_gain * (q_ref - q)
+        zn = z - WJt @ solve(J @ z)
+        if grad is not None:
+            gw = float(grad @ w)
+            if gw > 1e-12 * float(grad @ grad):
+                zn = zn - w * (float(grad @ zn) / gw)
+        if self.reference_fast:
+            over = max(2.0 * abs(a) / b for a, b in zip(zn.tolist(), self._max_step_l, strict=True))
+        else:
+            over = max(abs(a) / b for a, b in zip(zn.tolist(), self._max_null_l, strict=True))
+        return zn / over if over > 1.0 else zn
 
     def _trust_region(self, dq: np.ndarray) -> np.ndarray:
         """The step scaled as a whole into the per-joint trust region |Δq_j| ≤ m_j.
@@ -313,6 +366,7 @@ class NullSpaceIntegrator:
         iterations: int,
         relaxed: bool = False,
         null_steps: int | None = None,
+        q_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, TaskEvaluation, int, ObjectiveValue | None]:
         """Closed-loop corrections at a fixed target until the error is below half the tolerance.
 
@@ -327,7 +381,7 @@ class NullSpaceIntegrator:
         active = None
         it = 0
         while it < iterations and not self._tight(ev, relaxed):
-            q, _, active = self.step(q, P, relaxed, ev, null_steps is None or it < null_steps)
+            q, _, active = self.step(q, P, relaxed, ev, null_steps is None or it < null_steps, q_ref)
             ev = self.task.evaluate(q, P)
             it += 1
         return q, ev, it, active
@@ -434,7 +488,8 @@ class NullSpaceIntegrator:
         q_home: np.ndarray,
         qv_seeds: list[np.ndarray],
         robot_seeds: list[np.ndarray] | None = None,
-    ) -> IntegrationResult:
+        finish_failed: bool = True,
+    ) -> IntegrationResult | None:
         """Integrate along the waypoint poses (workpiece_T_contact, m); several starts, best kept.
 
         The starts (home, then each of ``robot_seeds``, each combined with every virtual seed at
@@ -443,6 +498,8 @@ class NullSpaceIntegrator:
         failure is the result. If none does, every start is integrated on from where it stopped
         to the end (the same result as integrating it in one go), and the one with the fewest
         failing waypoints (then the smallest worst criticality) is kept for the diagnosis.
+        ``finish_failed=False``: None instead of that diagnosis (the caller tries something else
+        first; calling again with True gives the same diagnosis).
         """
         t0 = time.perf_counter()
         steps0 = self.steps
@@ -455,6 +512,8 @@ class NullSpaceIntegrator:
             if run.finished and not run.failing:
                 chosen = run
                 break
+        if chosen is None and not finish_failed:
+            return None
         if chosen is None:
             best = None
             for run in runs:
@@ -473,6 +532,101 @@ class NullSpaceIntegrator:
         res.steps = self.steps - steps0
         res.seconds = time.perf_counter() - t0
         return res
+
+    def run_recovering(
+        self,
+        poses: list[pin.SE3],
+        s_mm: np.ndarray,
+        q_start: np.ndarray,
+        qv_seeds: list[np.ndarray],
+        reference: Callable[[float], np.ndarray] | None = None,
+        backtrack: int = 8,
+        ahead: int = 8,
+        max_sites: int = 12,
+    ) -> IntegrationResult:
+        """One start along the path, with automatic recovery instead of hand-set knobs.
+
+        When a waypoint i fails, the run goes back to waypoint i − ``backtrack`` and integrates
+        the stretch through i + ``ahead`` again with each setting of :data:`RECOVERY_SCHEDULE` in
+        turn (a stronger null-space gain, the null step tied to the sub-steps, shorter sub-steps,
+        a firmer pull towards the corridor), the cell's settings again after the stretch. The
+        first attempt that clears the stretch is kept (``adaptations`` records it); when none
+        does, the stretch is integrated with the cell's settings and its failure stays on record.
+        When following a corridor, drifting farther than ``reference_drift`` from it (a robot
+        joint) starts a recovery too, before the drift turns into a failure. At most
+        ``max_sites`` sites are retried. ``reference``: the corridor q_ref(s_mm)
+        to follow (:mod:`trajgen.corridor`). Deterministic: the same inputs give the same run.
+        """
+        t0 = time.perf_counter()
+        steps0 = self.steps
+        saved_ref = self.reference
+        self.reference = reference
+        try:
+            run = _PathRun(self, poses, s_mm, q_start, qv_seeds)
+            n = self.n
+            sites = 0
+            watch_drift = True
+
+            def drift(i: int) -> float:
+                if reference is None or i < 0:
+                    return 0.0
+                return float(np.abs(run.Q[i][:n] - reference(float(s_mm[i]))[:n]).max())
+
+            while not run.finished:
+                i = run.next
+                run.advance(stop_at_failure=True, until=i)
+                failed = run.failing_from(i)
+                drifted = watch_drift and drift(i) > self.reference_drift
+                if not watch_drift and drift(i) < 0.5 * self.reference_drift:
+                    watch_drift = True
+                if not (failed or drifted) or i == 0 or sites >= max_sites:
+                    continue
+                sites += 1
+                back = max(0, i - backtrack)
+                fixed = False
+                for k, attempt in enumerate(RECOVERY_SCHEDULE):
+                    if ("reference_gain" in attempt or "reference_fast" in attempt) and reference is None:
+                        continue
+                    run.restore(back)
+                    with self._overridden(attempt):
+                        run.advance(stop_at_failure=True, until=i + ahead)
+                    if not run.failing_from(back) and drift(run.next - 1) <= self.reference_drift:
+                        run.adaptations.append(
+                            {
+                                "waypoint": back, "s_mm": float(s_mm[back]), "event": "recover",
+                                "failed_at": i, "through": run.next - 1, "attempt": k + 1,
+                                "cause": "failure" if failed else "drift",
+                                "settings": dict(attempt),
+                            }
+                        )
+                        fixed = True
+                        break
+                if not fixed:
+                    run.restore(back)
+                    run.advance(stop_at_failure=False, until=i)
+                    if not failed:
+                        watch_drift = False  # no attempt brings it back: go on without the corridor check
+            res = run.result()
+        finally:
+            self.reference = saved_ref
+        res.steps = self.steps - steps0
+        res.seconds = time.perf_counter() - t0
+        return res
+
+    @contextmanager
+    def _overridden(self, attempt: dict):
+        """The settings of one recovery attempt (factors on null_gain and step, or values)."""
+        st = self.settings
+        saved = (st.null_gain, st.step, st.correction_null_steps, self.reference_gain, self.reference_fast)
+        st.null_gain *= attempt.get("null_gain", 1.0)
+        st.step *= attempt.get("step", 1.0)
+        st.correction_null_steps = attempt.get("correction_null_steps", st.correction_null_steps)
+        self.reference_gain *= attempt.get("reference_gain", 1.0)
+        self.reference_fast = attempt.get("reference_fast", self.reference_fast)
+        try:
+            yield
+        finally:
+            st.null_gain, st.step, st.correction_null_steps, self.reference_gain, self.reference_fast = saved
 
     def _run_from(
         self, poses: list[pin.SE3], s_mm: np.ndarray, q_home: np.ndarray, qv_seeds: list[np.ndarray]
@@ -592,12 +746,15 @@ class _PathRun:
     def failing(self) -> bool:
         return bool(self.raw)
 
-    def advance(self, stop_at_failure: bool) -> None:
-        """Integrate waypoint after waypoint to the end, or up to and including the first failing one."""
+    def advance(self, stop_at_failure: bool, until: int | None = None) -> None:
+        """Integrate waypoint after waypoint to the end (or through waypoint ``until``), or up to
+        and including the first failing one."""
         integ, st = self.integ, self.integ.settings
         poses, s_mm = self.poses, self.s_mm
         q, relaxed = self.q, self.relaxed
-        while self.next < len(poses):
+        ref = integ.reference
+        end = len(poses) if until is None else min(len(poses), until + 1)
+        while self.next < end:
             i = self.next
             P = poses[i]
             moving = None  # the objective acting in the last sub-step towards this waypoint (metrics)
@@ -613,9 +770,11 @@ class _PathRun:
                         prev.rotation @ pin.exp3(a * dR),
                         (1.0 - a) * prev.translation + a * P.translation,
                     )
-                    q, _, moving = integ.step(q, Pa, relaxed)
+                    q_ref = None if ref is None else ref((1.0 - a) * s_mm[i - 1] + a * s_mm[i])
+                    q, _, moving = integ.step(q, Pa, relaxed, q_ref=q_ref)
             budget = k if st.correction_null_steps == "sub_steps" else None
-            q, ev, it, fixing = integ.converge(q, P, st.max_iterations, relaxed, null_steps=budget)
+            q_ref = None if ref is None else ref(float(s_mm[i]))
+            q, ev, it, fixing = integ.converge(q, P, st.max_iterations, relaxed, null_steps=budget, q_ref=q_ref)
             active = fixing if fixing is not None and fixing.criticality > 0.0 else moving
             margins = integ.measure(q, ev)
             # on-line adaptation (paper §4): relax the tolerated orientation components
@@ -658,6 +817,24 @@ class _PathRun:
             if found and stop_at_failure:
                 break
         self.q, self.relaxed = q, relaxed
+
+    def restore(self, waypoint: int) -> None:
+        """Go back to the state just before ``waypoint`` was integrated (deterministic: the run
+        from there is the same as if it had never gone further)."""
+        b = max(0, min(waypoint, self.next))
+        if b == 0:
+            self.q, self.relaxed = self.seed_q.copy(), False
+        else:
+            self.q, self.relaxed = self.Q[b - 1].copy(), self.records[b - 1].relaxed
+        self.records = self.records[:b]
+        self.raw = [f for f in self.raw if f["waypoint"] < b]
+        self.adaptations = [a for a in self.adaptations if a["waypoint"] < b]
+        self.Q[b:] = 0.0
+        self.next = b
+
+    def failing_from(self, waypoint: int) -> bool:
+        """Does a waypoint at or after ``waypoint`` fail?"""
+        return any(f["waypoint"] >= waypoint for f in self.raw)
 
     def result(self) -> IntegrationResult:
         """The run so far (the whole path once :attr:`finished`)."""
