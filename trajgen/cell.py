@@ -121,6 +121,7 @@ class OptimizeSpec:
     correction_null_steps: str = "all"  # "all" | "sub_steps": which corrections at a waypoint take the null step
     max_iterations: int = 60
     seeds: int = 1
+    global_search: str = "auto"  # auto | always | off (trajgen.plan)
     allowed_contacts: list[tuple[str, str]] = field(default_factory=list)
 
 
@@ -546,6 +547,7 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
         "strategy", "objectives", "weights", "joint_limit_margin_deg", "clearance_min_mm",
         "clearance_influence_mm", "manipulability_min", "singularity", "max_joint_step_deg", "tolerance",
         "step_mm", "gain", "null_gain", "correction_null_steps", "max_iterations", "seeds", "allowed_contacts",
+        "global_search",
     )
     o.strategy = s.string(
         "strategy", required=False, default=o.strategy, choices=("most_critical", "weighted")
@@ -577,6 +579,7 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     o.correction_null_steps = s.string("correction_null_steps", False, "all", choices=("all", "sub_steps"))
     o.max_iterations = s.integer("max_iterations", False, 60, lo=1)
     o.seeds = s.integer("seeds", False, 1, lo=1)
+    o.global_search = s.string("global_search", False, "auto", choices=("auto", "always", "off"))
     ac = s.raw("allowed_contacts", required=False, default=[])
     if not isinstance(ac, list) or not all(
         isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in ac

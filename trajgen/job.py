@@ -27,6 +27,7 @@ from .outputs import (
     metrics_csv,
     waypoints_csv,
 )
+from .plan import plan
 from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
 
@@ -45,6 +46,7 @@ class JobRequest:
     objectives: list[str] | None = None  # override optimize.objectives (ablations)
     strategy: str | None = None  # override optimize.strategy
     tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
+    global_search: str | None = None  # override optimize.global_search (auto | always | off)
     verify: bool = True
 
 
@@ -76,13 +78,14 @@ def run_job(req: JobRequest) -> JobResult:
     inputs.update(setup.extra_inputs)
 
     t1 = time.perf_counter()
-    result = setup.integrator.run(
-        setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds
-    )
+    outcome = plan(setup, req.global_search)
+    result = outcome.result
     timings["integrate"] = time.perf_counter() - t1
+    timings.update({f"integrate_{k}": v for k, v in outcome.timings.items()})
     report = _base_report(req, inputs, "ok", setup)
     report["metrics"] = _metrics(setup, result)
     report["adaptations"] = result.adaptations
+    report["global_search"] = outcome.summary()
     clear_program_files(out)
     metrics_text = metrics_csv(setup, result)
     if req.report_html:
@@ -104,8 +107,8 @@ def run_job(req: JobRequest) -> JobResult:
         timings["total"] = time.perf_counter() - t0
         return JobResult("not_converged", 3, out, report, timings, result.steps, _summary(report))
 
-    if not result.converged:
-        return not_converged(result.failures)
+    if outcome.diagnosis:
+        return not_converged(outcome.failures)
 
     t2 = time.perf_counter()
     try:

@@ -600,6 +600,22 @@ def explain_failure(f: dict, report: dict) -> tuple[str, list[str]]:
         msg = (f"Joint {who or '?'} jumped by {v} between consecutive waypoints (at most {t}) "
                f"at {where}: the robot had to flip its posture.")
         tries = [split, "Use a denser path (more waypoints) through this stretch.", mount, tilt, seed]
+    elif kind == "infeasible":
+        lim = str(f.get("limiting") or "")
+        lim_txt = {
+            "unreachable": "no sample reached the path",
+            "joint_limit": f"joint {who} ended {v} past its limit" if who else "a joint left its range",
+            "collision": f"clearance {who} was at best {v} (minimum {t})",
+            "singularity": f"manipulability was at best {v} (minimum {t})",
+            "discontinuity": "every sequence needs a posture change between these layers",
+        }.get(lim, lim)
+        msg = (f"No configuration within the limits exists at {where}: the global search sampled the tool's "
+               f"virtual joints and the robot's postures there and the best any sample reached was: {lim_txt}. "
+               "(The search is sampled: its grid is in report.json, global_search.corridor.)")
+        tries = [move, mount, f"Widen the virtual-joint ranges (tools.{tool}.joints_deg) if the tool allows it.",
+                 tilt, split]
+        if lim == "collision":
+            tries.insert(2, "Move or shrink the obstacle (obstacles).")
     elif kind == "timing":
         msg = f"Retiming failed: {who or 'the joint limits could not be met along the path'}."
         tries = ["Check robot.velocity_limits_deg_s and acceleration_limits_deg_s2.",
@@ -608,6 +624,17 @@ def explain_failure(f: dict, report: dict) -> tuple[str, list[str]]:
         msg = f"{kind} at {where}: {v} against {t} {who}."
         tries = [move, mount, tilt, split, seed]
     return msg, tries
+
+
+def _group_failures(fails: list, rep: dict) -> list[tuple[tuple[str, tuple[str, ...]], list[tuple[dict, str]]]]:
+    """Failures of the same kind and the same advice, together: the advice is shown once."""
+    groups: dict[tuple[str, tuple[str, ...]], list[tuple[dict, str]]] = {}
+    for f in fails:
+        if not isinstance(f, dict):
+            continue
+        msg, tries = explain_failure(f, rep)
+        groups.setdefault((str(f.get("kind", "?")), tuple(tries)), []).append((f, msg))
+    return list(groups.items())
 
 
 def _worst_row(job: Job) -> list[tuple[str, str, str]]:
@@ -754,19 +781,37 @@ def render_html_report(job: Job) -> str:
     if not fails and status != "error":
         parts.append("<p>None: every waypoint met its tolerances and margins.</p>" if status == "ok"
                      else "<p>No failures recorded.</p>")
-    for f in fails:
-        if not isinstance(f, dict):
-            continue
-        msg, tries = explain_failure(f, rep)
-        count = f.get("count")
-        parts.append(f"<div class='failure'><p><b>{esc(f.get('kind', '?'))}</b>"
-                     f"{esc(f' ({count} waypoints)') if isinstance(count, int) and count > 1 else ''}: "
-                     f"{esc(msg)}</p><p>What to try:</p><ul>")
+    gs = rep.get("global_search") or {}
+    if fails and gs.get("diagnosis") == "solver":
+        cor = gs.get("corridor") or {}
+        parts.append("<div class='failure'><p><b>The path is feasible here; the solver got stuck.</b> "
+                     f"The global search found a corridor within the limits over the whole path "
+                     f"(joint margin {esc(fmt_num(cor.get('min_joint_margin_deg')))} deg, clearance "
+                     f"{esc(fmt_num(cor.get('min_clearance_mm')))} mm at its samples), but the local "
+                     "integration did not converge on it, even with automatic recovery.</p><p>What to try:</p>"
+                     "<ul><li>Run again with optimize.global_search: always (the corridor first).</li>"
+                     "<li>Smaller steps (optimize.step_mm) or a larger optimize.max_joint_step_deg if the "
+                     "controller allows it.</li><li>Report it as a defect with this job folder.</li></ul></div>")
+    for group in _group_failures(fails, rep):
+        (kind, tries), members = group
+        parts.append(f"<div class='failure'><p><b>{esc(kind)}</b>"
+                     f"{esc(f' ({len(members)} stretches)') if len(members) > 1 else ''}:</p><ul>")
+        for f, msg in members:
+            count = f.get("count")
+            parts.append(f"<li>{esc(msg)}{esc(f' ({count} waypoints)') if isinstance(count, int) and count > 1 else ''}"
+                         "</li>")
+        parts.append("</ul><p>What to try:</p><ul>")
         parts.extend(f"<li>{esc(t)}</li>" for t in tries)
         parts.append("</ul></div>")
-    if rep.get("adaptations"):
-        parts.append(f"<p>On-line adaptations (orientation relaxed): {esc(len(rep['adaptations']))} "
-                     "stretch(es), shaded blue in the plots.</p>")
+    adapt = rep.get("adaptations") or []
+    relax = [a for a in adapt if a.get("event") in ("relax", "restore")]
+    recover = [a for a in adapt if a.get("event") == "recover"]
+    if relax:
+        parts.append(f"<p>On-line adaptations (orientation relaxed): {esc(len(relax))} "
+                     "event(s), shaded blue in the plots.</p>")
+    if recover:
+        parts.append(f"<p>Automatic recovery: {esc(len(recover))} stretch(es) integrated again with other "
+                     "settings after a failure (report.json, adaptations).</p>")
     parts.append("</section>")
 
     parts.append('<section id="plots"><h2>Along the path</h2>')

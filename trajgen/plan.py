@@ -1,0 +1,137 @@
+"""The two stages of redundancy resolution for one job: global corridor search, local integration.
+
+The local stage is the paper's method (:mod:`trajgen.integrator`): gradient projection in the
+null space from a start, tracking the path exactly and optimising the margins continuously.
+The global stage (:mod:`trajgen.corridor`) samples the redundancy over the whole path and
+finds a corridor of configurations within the limits, or proves at its resolution that none
+exists. How they combine is ``optimize.global_search``:
+
+``auto`` (default)
+    The local stage from its starts (home, the flange-roll seeds). If it converges, that is
+    the result and the global stage costs nothing. If not, the corridor search runs: with a
+    corridor, the local stage starts on it and follows it (the corridor as its lowest-priority
+    task), with automatic recovery on failing stretches; without one, the verdict is
+    ``infeasible`` (the failures say where and what limits it).
+``always``
+    The corridor first; the local stage follows it, and falls back to its own starts when
+    following fails.
+``off``
+    The local stage alone (with automatic recovery when its starts fail).
+
+The verdict ``diagnosis`` separates the two ways of failing: ``infeasible`` (no corridor:
+move the tool, change the grip or the mount) and ``solver`` (a corridor exists but the local
+stage did not converge on it: retry with other settings, or report a defect).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from .corridor import Corridor, search_corridor
+from .integrator import IntegrationResult
+
+
+@dataclass
+class PlanOutcome:
+    """The chosen integration, the corridor (if the search ran) and what the stages cost."""
+
+    result: IntegrationResult
+    corridor: Corridor | None
+    stage: str  # local | recovered | corridor | none
+    diagnosis: str  # "" (converged) | infeasible | solver
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def failures(self) -> list[dict]:
+        if self.diagnosis == "infeasible" and self.corridor is not None:
+            return self.corridor.failures
+        return self.result.failures
+
+    def summary(self) -> dict:
+        """report.json's ``global_search`` entry."""
+        out: dict = {"stage": self.stage, "diagnosis": self.diagnosis}
+        if self.corridor is not None:
+            out["corridor"] = self.corridor.summary()
+        return out
+
+
+def plan(setup, mode: str | None = None) -> PlanOutcome:
+    """Run the stages for one job (``setup``: :class:`trajgen.build.Setup`)."""
+    integ = setup.integrator
+    mode = mode or setup.cell.optimize.global_search
+    starts = [setup.robot.home, *setup.robot_seeds]
+    timings: dict[str, float] = {}
+
+    def local(finish_failed: bool = True) -> IntegrationResult | None:
+        """The local stage from its starts; ``finish_failed=False``: None when no start converges
+        (each start stops at its first failing waypoint, which is cheap)."""
+        t = time.perf_counter()
+        res = integ.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds,
+                        finish_failed=finish_failed)
+        timings["local"] = timings.get("local", 0.0) + time.perf_counter() - t
+        return res
+
+    def corridor() -> Corridor:
+        t = time.perf_counter()
+        c = search_corridor(integ, setup.poses, setup.s_mm, starts)
+        timings["corridor"] = time.perf_counter() - t
+        return c
+
+    def follow(c: Corridor) -> IntegrationResult:
+        t = time.perf_counter()
+        q0 = c.q[0]
+        res = integ.run_recovering(setup.poses, setup.s_mm, q0[: integ.n], [q0[integ.n :]], reference=c.reference)
+        timings["follow"] = timings.get("follow", 0.0) + time.perf_counter() - t
+        return res
+
+    def recover() -> IntegrationResult:
+        t = time.perf_counter()
+        res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+        timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
+        return res
+
+    if mode == "off":
+        res = local()
+        assert res is not None
+        if res.converged:
+            return PlanOutcome(res, None, "local", "", timings)
+        rec = recover()
+        best = rec if _fewer_failures(rec, res) else res
+        return PlanOutcome(best, None, "recovered" if rec.converged else "none", "" if best.converged else "solver",
+                           timings)
+
+    if mode == "always":
+        c = corridor()
+        if c.found:
+            res = follow(c)
+            if res.converged:
+                return PlanOutcome(res, c, "corridor", "", timings)
+        loc = local()
+        assert loc is not None
+        if loc.converged:
+            return PlanOutcome(loc, c, "local", "", timings)
+        if not c.found:
+            return PlanOutcome(loc, c, "none", "infeasible", timings)
+        best = res if _fewer_failures(res, loc) else loc
+        return PlanOutcome(best, c, "none", "solver", timings)
+
+    # auto: the local stage's starts (stopping at their first failure), then the corridor
+    quick = local(finish_failed=False)
+    if quick is not None:
+        return PlanOutcome(quick, None, "local", "", timings)
+    c = corridor()
+    if not c.found:
+        # the local stage's whole-path diagnosis carries the metrics along the path
+        return PlanOutcome(local(), c, "none", "infeasible", timings)
+    res = follow(c)
+    if res.converged:
+        return PlanOutcome(res, c, "corridor", "", timings)
+    return PlanOutcome(res, c, "none", "solver", timings)
+
+
+def _fewer_failures(a: IntegrationResult, b: IntegrationResult) -> bool:
+    """Is run a better diagnosis than run b (fewer failing waypoints)?"""
+    fa = sum(f.get("count", 1) for f in a.failures)
+    fb = sum(f.get("count", 1) for f in b.failures)
+    return fa < fb
