@@ -175,6 +175,7 @@ class NullSpaceIntegrator:
         self.reference_gain = 0.2  # share of the gap q_ref − q closed per step (in the null space)
         self.reference_fast = False  # bound the pull by half the step's trust region, not the null step's
         self.reference_drift = math.radians(20.0)  # farther from the corridor (a robot joint): recover
+        self.reference_yield = 1.0  # criticality at which the objectives take over from the corridor
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
 
@@ -223,7 +224,7 @@ class NullSpaceIntegrator:
             grad, crit, active = self._select(values)
             # following a corridor (chosen for its margins), the objectives step in only at or
             # past their thresholds; below them the corridor steers the null space
-            follow = q_ref is not None and crit < 1.0
+            follow = q_ref is not None and crit < self.reference_yield
             if (crit > 0.0 if null else crit >= 1.0) and not follow and np.any(grad):
                 z = -llt.solve(grad)
                 zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p), N = I − J̄ J

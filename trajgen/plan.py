@@ -31,6 +31,10 @@ from dataclasses import dataclass, field
 from .corridor import Corridor, search_corridor
 from .integrator import IntegrationResult
 
+#: Criticalities at which the objectives take over from the corridor, tried in turn when
+#: following fails (1: only at their thresholds; lower: earlier, with more margin).
+FOLLOW_YIELDS = (1.0, 0.8, 0.6)
+
 
 @dataclass
 class PlanOutcome:
@@ -79,11 +83,27 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return c
 
     def follow(c: Corridor) -> IntegrationResult:
+        """Follow the corridor; when that fails, again with the objectives taking over earlier
+        (at each of :data:`FOLLOW_YIELDS`); the first converged run, else the one with the
+        fewest failing waypoints."""
         t = time.perf_counter()
         q0 = c.q[0]
-        res = integ.run_recovering(setup.poses, setup.s_mm, q0[: integ.n], [q0[integ.n :]], reference=c.reference)
+        best = None
+        saved = integ.reference_yield
+        try:
+            for y in FOLLOW_YIELDS:
+                integ.reference_yield = y
+                res = integ.run_recovering(setup.poses, setup.s_mm, q0[: integ.n], [q0[integ.n :]],
+                                           reference=c.reference)
+                if best is None or _fewer_failures(res, best):
+                    best = res
+                if res.converged:
+                    break
+        finally:
+            integ.reference_yield = saved
         timings["follow"] = timings.get("follow", 0.0) + time.perf_counter() - t
-        return res
+        assert best is not None
+        return best
 
     def recover() -> IntegrationResult:
         t = time.perf_counter()

@@ -1,0 +1,139 @@
+"""The global corridor search and the recovering local stage on the real robot models."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from trajgen.build import build_setup
+from trajgen.corridor import CorridorSettings, choose_layers, search_corridor, solve_ik
+from trajgen.corridor.search import virtual_grid
+from trajgen.job import JobRequest, run_job
+
+ROOT = Path(__file__).resolve().parent.parent
+CELL = ROOT / "cells" / "pa10_roughing.yaml"
+PATH = ROOT / "cad_samples" / "reference_last" / "roughing.csv"
+
+
+def _path_rows(src: Path, dst: Path, rows: slice) -> Path:
+    lines = src.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    body = [ln for ln in lines if ln and not ln.startswith("#")]
+    dst.write_text("\n".join(head + [body[0]] + body[1:][rows]) + "\n")
+    return dst
+
+
+def _cell_copy(tmp: Path, extra_obstacles: list[dict] | None = None) -> Path:
+    d = yaml.safe_load(CELL.read_text())
+    d["robot"]["urdf"] = str((CELL.parent / d["robot"]["urdf"]).resolve())
+    d["workpiece"]["mesh"] = str((CELL.parent / d["workpiece"]["mesh"]).resolve())
+    d["obstacles"] += extra_obstacles or []
+    out = tmp / "cell.yaml"
+    out.write_text(yaml.safe_dump(d, sort_keys=False))
+    return out
+
+
+@pytest.fixture(scope="module")
+def demo_head(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("corridor")
+    path = _path_rows(PATH, tmp / "head.csv", slice(0, 80))
+    return build_setup(JobRequest(cell=CELL, path=path, out=tmp / "out"))
+
+
+def test_layers_keep_the_ends_and_follow_fast_turns():
+    """Every k-th waypoint, both ends, and a layer wherever the frame turned past the bound."""
+    poses = [pin.SE3(pin.exp3(np.array([0.0, 0.0, math.radians(3.0 * i)])), np.zeros(3)) for i in range(50)]
+    wps = choose_layers(poses, max_layers=5, turn=math.radians(20.0))
+    assert wps[0] == 0 and wps[-1] == 49
+    gaps = np.diff(wps)
+    assert gaps.max() <= 13
+    turned = [3.0 * (b - a) for a, b in zip(wps[:-1], wps[1:], strict=True)]
+    assert max(turned) <= 21.0
+
+
+def test_virtual_grid_spans_the_ranges_within_the_cell_budget():
+    """Angular joints on a grid from limit to limit; a full turn is not sampled twice."""
+    st = CorridorSettings(max_cells=30)
+    cells, steps = virtual_grid(np.radians([-85.0, -45.0]), np.radians([60.0, 45.0]), (False, False), st)
+    assert len(cells) <= 30
+    assert cells[:, 0].min() == pytest.approx(math.radians(-85))
+    assert cells[:, 0].max() == pytest.approx(math.radians(60))
+    full, _ = virtual_grid(np.array([-math.pi]), np.array([math.pi]), (False,), st)
+    wrapped = np.mod(full[:, 0] + math.pi, 2 * math.pi)
+    assert len(np.unique(np.round(wrapped, 9))) == len(full)
+
+
+def test_ik_meets_the_contact_task(demo_head):
+    """Damped least squares from a perturbed configuration lands on the task within tolerance."""
+    s = demo_head
+    st = CorridorSettings()
+    q0 = np.concatenate([s.robot.home, s.tool.neutral()])
+    q, ok, it = solve_ik(s.task, q0, s.poses[0], st.ik_iterations, st)
+    assert ok and it > 0
+    ev = s.task.evaluate(q, s.poses[0])
+    assert ev.position_error <= st.ik_position_tol and ev.orientation_error <= st.ik_orientation_tol
+    np.testing.assert_array_equal(q[s.robot.n :], q0[s.robot.n :])  # the virtual joints were held
+
+
+def test_corridor_meets_the_task_and_the_limits(demo_head):
+    """Each corridor configuration is on the path at its waypoint, inside every limit, and clear."""
+    s = demo_head
+    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+    assert c.found and c.q is not None and not c.failures
+    assert c.waypoints[0] == 0 and c.waypoints[-1] == len(s.poses) - 1
+    n = s.robot.n
+    lo = np.concatenate([s.robot.lower, s.tool.lower])
+    hi = np.concatenate([s.robot.upper, s.tool.upper])
+    dmin = s.cell.optimize.clearance_min
+    for w, q in zip(c.waypoints, c.q, strict=True):
+        ev = s.task.evaluate(q, s.poses[w])
+        assert ev.position_error < 1e-5 and ev.orientation_error < 1e-4
+        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+        assert not s.scene.in_collision(q[:n])
+        closest = min(pd.distance for pd in s.scene.distances(q[:n], within=math.inf))
+        assert closest >= dmin - 1e-6
+    # the corridor moves plausibly: no robot joint jumps more than the edge check between entries
+    steps = np.abs(np.diff(c.q[:, :n], axis=0)).max(axis=1)
+    assert steps.max() <= math.radians(45.0)
+    summary = c.summary()
+    assert summary["found"] is True and summary["min_clearance_mm"] >= dmin * 1e3 - 1e-6
+
+
+def test_no_corridor_under_a_plate_is_infeasible_not_a_solver_failure(tmp_path):
+    """A plate just over the wheel leaves no room for the last at any sample: the job says
+    ``infeasible`` with the limiting constraint, writes no program, and exits 3."""
+    plate = {"name": "guard_plate", "box_mm": [400, 400, 10], "pose": {"xyz": [650, 0, 445], "rpy_deg": [0, 0, 0]}}
+    cell = _cell_copy(tmp_path, [plate])
+    path = _path_rows(PATH, tmp_path / "p.csv", slice(20, 32))
+    res = run_job(JobRequest(cell=cell, path=path, out=tmp_path / "out", report_html=False))
+    assert res.status == "not_converged" and res.exit_code == 3
+    gs = res.report["global_search"]
+    assert gs["diagnosis"] == "infeasible" and gs["corridor"]["found"] is False
+    fails = res.report["failures"]
+    assert fails and all(f["kind"] == "infeasible" for f in fails)
+    assert all(f["limiting"] in ("joint_limit", "collision", "singularity", "unreachable") for f in fails)
+    assert all(f["where"] for f in fails if f["limiting"] != "unreachable")
+    assert not (tmp_path / "out" / "program.csv").exists()
+
+
+def test_recovery_is_deterministic(demo_head):
+    """Two recovering runs from the same inputs give the same configurations, bit for bit."""
+    s = demo_head
+    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+    n = s.robot.n
+    runs = []
+    for _ in range(2):
+        s.integrator.settings.null_gain = 1.0
+        res = s.integrator.run_recovering(s.poses, s.s_mm, c.q[0][:n], [c.q[0][n:]], reference=c.reference)
+        runs.append(res)
+    assert runs[0].q.tobytes() == runs[1].q.tobytes()
+    assert runs[0].adaptations == runs[1].adaptations
+    assert runs[0].converged
+    # following the corridor keeps the configuration near it where the objectives leave freedom
+    gap = [np.abs(runs[0].q[w][:n] - q[:n]).max() for w, q in zip(c.waypoints, c.q, strict=True)]
+    assert max(gap) < s.integrator.reference_drift
