@@ -56,6 +56,8 @@ class CorridorSettings:
     branch_distance: float = math.radians(20.0)  # two solutions closer than this (max-norm) are one branch
     ik_iterations: int = 80  # from a start
     ik_track_iterations: int = 25  # by continuation
+    track_misses: int = 3  # a track without a solution at this many layers in a row is given up
+    track_limit_overrun: float = math.radians(30.0)  # a solution this far past a joint limit counts as none
     ik_position_tol: float = 2e-6  # m
     ik_orientation_tol: float = 2e-5  # rad
     margin_weight: float = 1.0  # node cost per criticality²
@@ -260,8 +262,12 @@ class CorridorSearch:
         if self.singularity is not None:
             if integ.on_target is not None:
                 integ.on_target(P)
-            ev = self.task.evaluate(q, P)
-            ctx = StepContext(q=q, n=n, robot=rob, jacobian=ev.jacobian, extra={"eval": ev}, need_gradient=False)
+            if getattr(self.singularity, "wrist_only", False):
+                ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)  # q alone: no task needed
+            else:
+                ev = self.task.evaluate(q, P)
+                ctx = StepContext(q=q, n=n, robot=rob, jacobian=ev.jacobian, extra={"eval": ev},
+                                  need_gradient=False)
             v = self.singularity.evaluate(ctx)
             crit += min(v.criticality, 4.0) ** 2
             if v.margin < integ.settings.manipulability_min:
@@ -338,14 +344,42 @@ class CorridorSearch:
         tracks = [(c, b) for c in range(len(cells)) for b in range(len(grid[c]))]
         samples: list[list[_Sample]] = [[grid[c][b] for c, b in tracks]]
         last_good = [s.q.copy() for s in samples[0]]
+        before: list[np.ndarray | None] = [None] * len(tracks)  # the track's solution one layer earlier
+        misses = [0 if s.solved else 1 for s in samples[0]]
+        rob_lo, rob_hi = self.task.robot.lower, self.task.robot.upper
         for li in range(1, len(wps)):
             P = poses[wps[li]]
             row = []
             for t in range(len(tracks)):
-                q, ok, _ = solve_ik(self.task, last_good[t], P, st.ik_track_iterations, st)
+                if misses[t] >= st.track_misses:
+                    # a track that found no solution for several layers in a row is given up
+                    row.append(_Sample(last_good[t].copy(), False))
+                    continue
+                guess = last_good[t]
+                if before[t] is not None and misses[t] == 0:
+                    # secant predictor: the track's last change, scaled to this layer's distance
+                    ds0 = max(float(s_mm[wps[li - 1]] - s_mm[wps[li - 2]]), 1e-9)
+                    ratio = min(2.0, float(s_mm[wps[li]] - s_mm[wps[li - 1]]) / ds0)
+                    guess = last_good[t] + ratio * (last_good[t] - before[t])
+                    guess[n:] = last_good[t][n:]
+                q, ok, _ = solve_ik(self.task, guess, P, st.ik_track_iterations, st)
+                if not ok and guess is not last_good[t]:
+                    q, ok, _ = solve_ik(self.task, last_good[t], P, st.ik_track_iterations, st)
+                    self.ik_solves += 1
                 self.ik_solves += 1
-                if ok:
+                over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
+                if ok and over > st.track_limit_overrun:
+                    # far outside the joint limits: a warm start only, and given up if it stays so
+                    before[t] = last_good[t]
                     last_good[t] = q
+                    misses[t] += 1
+                elif ok:
+                    before[t] = last_good[t]
+                    last_good[t] = q
+                    misses[t] = 0
+                else:
+                    before[t] = None
+                    misses[t] += 1
                 row.append(_Sample(q, ok))
             samples.append(row)
         for li, row in enumerate(samples):
