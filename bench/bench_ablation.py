@@ -34,12 +34,17 @@ from trajgen.job import JobRequest, run_job  # noqa: E402
 CELLS = {"pa10": ROOT / "cells" / "pa10_roughing.yaml", "abb_irb1600": ROOT / "cells" / "abb_roughing.yaml"}
 SHOES = ["reference_last", "court_last", "boot_last"]
 DISC_OFFSETS = [[0, 0, 0], [-30, 60, 20], [30, -60, -20]]  # mm, from each cell's own disc position
+# (a)-(d): the paper's local method alone (global_search off, automatic recovery still on);
+# (e): the cell's default, the two stages (corridor search when the local starts fail)
 CONFIGS = {
-    "a_point_pinv": {"tool_type": "point", "objectives": []},
-    "b_vm_joint_limits": {"objectives": ["joint_limits"]},
+    "a_point_pinv": {"tool_type": "point", "objectives": [], "global_search": "off"},
+    "b_vm_joint_limits": {"objectives": ["joint_limits"], "global_search": "off"},
     "c_vm_all_most_critical": {"objectives": ["joint_limits", "clearance", "singularity"],
-                               "strategy": "most_critical"},
-    "d_vm_all_weighted": {"objectives": ["joint_limits", "clearance", "singularity"], "strategy": "weighted"},
+                               "strategy": "most_critical", "global_search": "off"},
+    "d_vm_all_weighted": {"objectives": ["joint_limits", "clearance", "singularity"], "strategy": "weighted",
+                          "global_search": "off"},
+    "e_two_stages": {"objectives": ["joint_limits", "clearance", "singularity"], "strategy": "most_critical",
+                     "global_search": "auto"},
 }
 
 

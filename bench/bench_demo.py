@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from trajgen.build import build_setup  # noqa: E402
+from trajgen.corridor import search_corridor  # noqa: E402
 from trajgen.job import JobRequest, run_job  # noqa: E402
 
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -44,6 +45,25 @@ def main() -> None:
             r = setup.integrator.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds)
             per.append(r.steps / (time.perf_counter() - t0))
         rates[label] = {"steps": r.steps, "converged": r.converged, "steps_per_s": round(statistics.median(per), 1)}
+    # the global stage on the demo: the corridor search alone, against the local integration
+    setup = build_setup(JobRequest(CELL, PATH, Path("unused")))
+    starts = [setup.robot.home, *setup.robot_seeds]
+    search, local = [], []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        c = search_corridor(setup.integrator, setup.poses, setup.s_mm, starts)
+        search.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        setup.integrator.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds)
+        local.append(time.perf_counter() - t0)
+    glob = {
+        "corridor_found": c.found,
+        "corridor_seconds": round(statistics.median(search), 4),
+        "local_integration_seconds": round(statistics.median(local), 4),
+        "ratio_global_to_local": round(statistics.median(search) / statistics.median(local), 2),
+        "stats": c.stats,
+        "runs_in_auto_mode": "only when the local starts fail (not on the demo)",
+    }
     out = {
         "job": "demo (pa10_roughing, reference_last roughing)",
         "status": runs[0].status,
@@ -51,6 +71,7 @@ def main() -> None:
         "integration_steps": steps,
         "steps_per_second_job": round(steps / stages["integrate"], 1),
         "integrator_alone": rates,
+        "global_stage": glob,
         "stage_seconds_median": {k: round(v, 4) for k, v in stages.items()},
         "repeats": REPEATS,
     }

@@ -10,8 +10,9 @@ exists. How they combine is ``optimize.global_search``:
     The local stage from its starts (home, the flange-roll seeds). If it converges, that is
     the result and the global stage costs nothing. If not, the corridor search runs: with a
     corridor, the local stage starts on it and follows it (the corridor as its lowest-priority
-    task), with automatic recovery on failing stretches; without one, the verdict is
-    ``infeasible`` (the failures say where and what limits it).
+    task), with automatic recovery on failing stretches. Without one, the local stage runs once
+    more with automatic recovery (the search is sampled, not a proof); if that fails too, the
+    verdict is ``infeasible`` (the failures say where and what limits it).
 ``always``
     The corridor first; the local stage follows it, and falls back to its own starts when
     following fails.
@@ -34,6 +35,9 @@ from .integrator import IntegrationResult
 #: Criticalities at which the objectives take over from the corridor, tried in turn when
 #: following fails (1: only at their thresholds; lower: earlier, with more margin).
 FOLLOW_YIELDS = (1.0, 0.8, 0.6)
+
+#: Factors on the null-space gain for whole-path retries of the local stage.
+WHOLE_PATH_GAINS = (4.0, 8.0)
 
 
 @dataclass
@@ -106,10 +110,27 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return best
 
     def recover() -> IntegrationResult:
+        """The local stage from home with automatic recovery; failing that, the whole path again
+        with each of :data:`WHOLE_PATH_GAINS` times the null-space gain (a light virtual joint
+        that drifts along the whole path needs the stronger gain from the start, not only on
+        the stretch where it fails). The first converged run, else the best diagnosis."""
         t = time.perf_counter()
-        res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+        best = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+        saved = integ.settings.null_gain
+        try:
+            for g in WHOLE_PATH_GAINS:
+                if best.converged:
+                    break
+                integ.settings.null_gain = saved * g
+                res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+                res.adaptations.insert(0, {"waypoint": 0, "s_mm": 0.0, "event": "recover",
+                                           "cause": "whole path", "settings": {"null_gain": g}})
+                if res.converged or _fewer_failures(res, best):
+                    best = res
+        finally:
+            integ.settings.null_gain = saved
         timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
-        return res
+        return best
 
     if mode == "off":
         res = local()
@@ -142,8 +163,12 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return PlanOutcome(quick, None, "local", "", timings)
     c = corridor()
     if not c.found:
-        # the local stage's whole-path diagnosis carries the metrics along the path
-        return PlanOutcome(local(), c, "none", "infeasible", timings)
+        # the search is sampled: before calling the job infeasible, the local stage gets its
+        # automatic recovery (its whole-path run carries the metrics along the path)
+        rec = recover()
+        if rec.converged:
+            return PlanOutcome(rec, c, "recovered", "", timings)
+        return PlanOutcome(rec, c, "none", "infeasible", timings)
     res = follow(c)
     if res.converged:
         return PlanOutcome(res, c, "corridor", "", timings)

@@ -117,22 +117,31 @@ class Corridor:
 
 
 def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float) -> list[int]:
-    """Waypoint indices of the layers: every k-th, plus where the frame turns fast; ends included."""
+    """Waypoint indices of the layers: every k-th, plus where the frame turns fast; ends included.
+
+    At most 2 · ``max_layers`` layers: on a path that turns a lot (a raster's pass ends) the
+    turn bound grows until the insertions fit.
+    """
     m = len(poses)
     if m <= 2:
         return list(range(m))
     k = max(1, math.ceil((m - 1) / max(1, max_layers - 1)))
-    chosen = set(range(0, m, k)) | {m - 1}
-    last = 0
-    for i in range(1, m):
-        if i in chosen:
-            last = i
-            continue
-        ang = float(np.linalg.norm(pin.log3(poses[last].rotation.T @ poses[i].rotation)))
-        if ang > turn:
-            chosen.add(i)
-            last = i
-    return sorted(chosen)
+    regular = set(range(0, m, k)) | {m - 1}
+    R = [p.rotation for p in poses]
+    while True:
+        chosen = set(regular)
+        last = 0
+        for i in range(1, m):
+            if i in chosen:
+                last = i
+                continue
+            ang = float(np.linalg.norm(pin.log3(R[last].T @ R[i])))
+            if ang > turn:
+                chosen.add(i)
+                last = i
+        if len(chosen) <= 2 * max_layers or turn >= math.pi:
+            return sorted(chosen)
+        turn *= 1.5
 
 
 def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ...], st: CorridorSettings) -> tuple[
@@ -352,7 +361,8 @@ class CorridorSearch:
             row = []
             for t in range(len(tracks)):
                 if misses[t] >= st.track_misses:
-                    # a track that found no solution for several layers in a row is given up
+                    # a track that found no solution for several layers in a row waits for a
+                    # re-seed from its live neighbours (below)
                     row.append(_Sample(last_good[t].copy(), False))
                     continue
                 guess = last_good[t]
@@ -381,6 +391,7 @@ class CorridorSearch:
                     before[t] = None
                     misses[t] += 1
                 row.append(_Sample(q, ok))
+            self._reseed(row, tracks, cells, P, last_good, before, misses, starts)
             samples.append(row)
         for li, row in enumerate(samples):
             for smp in row:
@@ -390,7 +401,9 @@ class CorridorSearch:
         reach = []
         for li in range(len(wps) - 1):
             k = wps[li + 1] - wps[li]
-            r = np.concatenate([np.full(n, min(k * mjs, st.max_robot_reach)), 2.01 * steps + 1e-9])
+            # at least what the cell allows between two waypoints (a raster's pass end may turn the
+            # wrist by tens of degrees there), at most max_robot_reach beyond that
+            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach))), 2.01 * steps + 1e-9])
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
         E = layer_edges(self._layers(samples, wps), reach, weight)
@@ -420,6 +433,41 @@ class CorridorSearch:
         failures = self._diagnose(samples, wps, poses, s_mm, E)
         stats["seconds"] = round(time.perf_counter() - t0, 3)
         return Corridor(False, wps, s_mm[wps].astype(float), None, failures, stats)
+
+    def _reseed(self, row, tracks, cells, P, last_good, before, misses, starts) -> None:
+        """Revive given-up tracks at this layer: IK from the live solution of the nearest grid cell
+        (or, when no track lives, from the starts), with the track's own virtual joints.
+
+        A path that turns fast (a raster's pass end) can lose every track of a branch at once;
+        without this the rest of the path would have no samples there.
+        """
+        st, n = self.st, self.n
+        rob = self.task.robot
+        live = [t for t in range(len(tracks)) if row[t].solved and misses[t] == 0]
+        if not live:
+            seeds = [np.clip(qr, rob.lower, rob.upper) for qr in starts]
+        for t in range(len(tracks)):
+            if misses[t] < st.track_misses:
+                continue
+            c = tracks[t][0]
+            if live:
+                near = min(live, key=lambda k: (float(np.abs(cells[tracks[k][0]] - cells[c]).sum()), k))
+                guesses = [row[near].q[:n]]
+            else:
+                guesses = seeds
+            if live and misses[t] % st.track_misses:
+                misses[t] += 1  # re-seeded every track_misses layers, not at each
+                continue
+            for g in guesses:
+                q0 = np.concatenate([g, cells[c]])
+                q, ok, _ = solve_ik(self.task, q0, P, st.ik_track_iterations if live else st.ik_iterations, st)
+                self.ik_solves += 1
+                if ok:
+                    q[:n] = _wrap_into(q[:n], rob.lower, rob.upper)
+                    row[t] = _Sample(q, True)
+                    last_good[t], before[t], misses[t] = q, None, 0
+                    live.append(t)
+                    break
 
     def _layer_margin(self, smp: _Sample) -> dict:
         rob = self.task.robot
