@@ -14,6 +14,8 @@ from trajgen.cad.last import make_last
 from trajgen.cad.roughing import roughing_path
 from trajgen.pathfile import format_path, read_path
 
+from .numeric_files import assert_path_csv_close, assert_stl_close
+
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "cad_samples"
 MODELS = ["reference_last", "court_last", "boot_last"]
@@ -53,9 +55,24 @@ def test_committed_roughing_matches_generator():
     params = mod.MODELS["reference_last"]
     mesh = make_last(params)
     stl = trimesh.exchange.stl.export_stl(mesh)
-    assert stl == (SAMPLES / "reference_last" / "last.stl").read_bytes()
+    # numerically, not byte for byte: another CPU's SIMD rounds the last bits differently
+    assert_stl_close(stl, (SAMPLES / "reference_last" / "last.stl").read_bytes(), vertex_tol_mm=1e-6)
     text = format_path(roughing_path(mesh, 3.0, 1.5), mod.last_header(params, "reference_last"))
-    assert text == (SAMPLES / "reference_last" / "roughing.csv").read_text()
+    # The margin walk takes the normal of the face that holds each projected point, and a point
+    # on an edge may land on either face: a last-bit change of the mesh moves a few path points
+    # by up to ~0.004 mm and turns normals by ~0.002 (measured: vertices perturbed by 1e-14
+    # relative). 0.01 mm / 0.005 (0.3 deg) is well below anything that matters for the cell.
+    assert_path_csv_close(text, (SAMPLES / "reference_last" / "roughing.csv").read_text(), 0.01, 0.005)
+
+
+def test_same_machine_regeneration_is_byte_identical():
+    """Two generations on the same machine give the same bytes (the samples are deterministic)."""
+    mod = _script()
+    params = mod.MODELS["reference_last"]
+    a, b = make_last(params), make_last(params)
+    assert trimesh.exchange.stl.export_stl(a) == trimesh.exchange.stl.export_stl(b)
+    hdr = mod.last_header(params, "reference_last")
+    assert format_path(roughing_path(a, 3.0, 1.5), hdr) == format_path(roughing_path(b, 3.0, 1.5), hdr)
 
 
 def test_manifest_rows_point_at_files():

@@ -18,6 +18,8 @@ import pytest
 from trajgen.errors import InputError
 from trajgen.robot import Robot, load_robot
 
+from .numeric_files import assert_text_numbers_close
+
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "cells" / "robots"
 PA10 = ROBOTS_DIR / "pa10.urdf"
 ABB = ROBOTS_DIR / "abb_irb1600.urdf"
@@ -349,4 +351,6 @@ def test_committed_urdf_is_the_generator_output(script, urdf):
     spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.build() == urdf.read_text()
+    # numerically (rtol 1e-5 against the 6 significant digits written): the inertias are numpy
+    # products whose last bits, and so a rounding at the 6th digit, may differ on another CPU
+    assert_text_numbers_close(module.build(), urdf.read_text(), rtol=1e-5, atol=1e-9)
