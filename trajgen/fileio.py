@@ -1,13 +1,15 @@
 """Atomic file writes: a temporary file in the target folder, fsync, then ``os.replace``.
 
-An interrupted run never leaves a half-written program or report under its real name.
+An interrupted run never leaves a half-written program or report under its real name. Files
+are created with mode 0666 less the user's umask (as ``open`` would), not mkstemp's 0600, so
+that another user (an upload service) can read the programs when the umask allows it.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 
@@ -20,7 +22,7 @@ def atomic_write_bytes(file: Path, data: bytes) -> None:
     """Write ``data`` to ``file`` through a temporary file and ``os.replace``."""
     file = Path(file)
     file.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
+    fd, tmp = _create_temp(file)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -33,6 +35,17 @@ def atomic_write_bytes(file: Path, data: bytes) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _create_temp(file: Path) -> tuple[int, Path]:
+    """A new hidden ``.<name>.<random>.tmp`` beside ``file``, mode 0666 & ~umask."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    while True:
+        tmp = file.parent / f".{file.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
 
 
 def sha256_file(file: str | Path) -> str:

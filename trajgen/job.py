@@ -46,6 +46,9 @@ class JobRequest:
     strategy: str | None = None  # override optimize.strategy
     tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
     verify: bool = True
+    # build the job in a hidden folder beside ``out`` and swap it in at the end (DESIGN.md §4.3);
+    # False when ``out`` is already a private temporary folder (the batch's)
+    staged: bool = True
 
 
 @dataclass
@@ -60,8 +63,42 @@ class JobResult:
 
 
 def run_job(req: JobRequest) -> JobResult:
-    """Run one job and write its output folder (DESIGN.md §4.3)."""
-    out = Path(req.out)
+    """Run one job and write its output folder (DESIGN.md §4.3) as one unit.
+
+    The job is written into a hidden folder beside ``req.out`` and swapped in at the end
+    (:mod:`trajgen.jobfolder`); an input error's report is swapped in too, an internal error
+    or a full disk leaves the previous folder as it was (the latter raises
+    :class:`~trajgen.jobfolder.OutputError`, exit 2).
+    """
+    if not req.staged:
+        return _run_job(req, Path(req.out))
+    from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
+
+    stage = StagedFolder(Path(req.out))
+    folder = stage.open()
+    try:
+        res = _run_job(req, folder)
+    except OutputError:
+        stage.discard()
+        raise
+    except InputError:
+        stage.commit()  # the error's report.json is this run's job
+        raise
+    except OSError as exc:
+        stage.discard()
+        if is_disk_error(exc, folder):
+            raise output_error(exc, stage.final) from None
+        raise
+    except BaseException:
+        stage.discard()
+        raise
+    stage.commit()
+    res.out = Path(req.out)
+    return res
+
+
+def _run_job(req: JobRequest, out: Path) -> JobResult:
+    """The job's stages, written into ``out`` (the staging folder, or the batch's own)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     inputs = _input_hashes(req)

@@ -4,8 +4,9 @@
   at a time each. A worker that dies (segfault, ``os._exit``, out of memory) or overruns the
   timeout costs only its current job — recorded as ``error`` / ``crash`` or ``timeout`` — and is
   replaced; the batch goes on.
-- **Atomic job folders**: a job is written into ``DIR/.tmp-<id>/`` and renamed to ``DIR/<id>/``
-  when complete (the previous folder is moved aside to ``DIR/.old-<id>/`` first and removed
+- **Atomic job folders**: a job is written into ``DIR/.tmp-<id>/`` and swapped in at ``DIR/<id>/``
+  when complete (:func:`trajgen.jobfolder.swap_in`: one atomic exchange where the filesystem
+  allows it, else the previous folder is moved aside to ``DIR/.old-<id>/`` first and removed
   after). A run killed at any point leaves either the old or the new folder under ``<id>``;
   the next run removes the leftovers.
 - **Skip key**: SHA-256 over the tool version, the content hashes of the cell and of every file
@@ -35,6 +36,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..fileio import atomic_write_text, sha256_file
+from ..jobfolder import recover, swap_in
 from .lock import FolderLock
 from .manifest import BatchJob, Manifest
 from .summary import write_summary
@@ -247,12 +249,8 @@ def _clean_leftovers(out: Path) -> None:
             continue
         if p.name.startswith(TMP_PREFIX):
             shutil.rmtree(p)
-        elif p.name.startswith(OLD_PREFIX):
-            final = out / p.name[len(OLD_PREFIX):]
-            if final.exists():
-                shutil.rmtree(p)
-            else:  # killed between the two renames: the old result is still whole
-                os.replace(p, final)
+        elif p.name.startswith(OLD_PREFIX):  # killed between the two renames: the old result is whole
+            recover(out / p.name[len(OLD_PREFIX):], p)
 
 
 def _commit(out: Path, job: BatchJob, rec: dict) -> dict:
@@ -263,23 +261,8 @@ def _commit(out: Path, job: BatchJob, rec: dict) -> dict:
     rec = dict(rec, skipped=False)
     rec.setdefault("metrics", {})
     atomic_write_text(tmp / RECORD, json.dumps(rec, indent=2, sort_keys=True) + "\n")
-    _fsync_dir(tmp)
-    if final.exists():
-        os.replace(final, old)
-    os.replace(tmp, final)
-    _fsync_dir(out)
-    if old.exists():
-        shutil.rmtree(old)
+    swap_in(tmp, final, old)  # the same swap as trajgen run's (trajgen.jobfolder)
     return rec
-
-
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 # ---------------------------------------------------------------------------------------

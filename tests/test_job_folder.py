@@ -1,0 +1,233 @@
+"""A job folder is one unit (DESIGN.md §4.3): built beside the target and swapped in at the end.
+
+Killed at any moment, out of disk space, or read while it runs, the target folder holds the old
+complete job or the new complete one, never a mix; files honour the umask.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from trajgen.cli import cli
+from trajgen.job import JobRequest, run_job
+from trajgen.jobfolder import OLD_MARK, TMP_MARK, StagedFolder, swap_in
+from trajgen.verify import verify_job
+
+from .conftest import CELLS, SAMPLES, head_of_path
+
+ROOT = Path(__file__).resolve().parents[1]
+CELL = CELLS / "pa10_roughing.yaml"
+DEMO_PATH = SAMPLES / "reference_last" / "roughing.csv"
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith((TMP_MARK, OLD_MARK)))
+
+
+def _demo_cmd(out: Path, path: Path = DEMO_PATH) -> list[str]:
+    return [sys.executable, "-m", "trajgen", "run", str(CELL), str(path), "--out", str(out), "--no-report"]
+
+
+def _env() -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+@pytest.fixture()
+def old_job(tmp_path) -> Path:
+    """An ok job of another (31-waypoint) path at jobs/job."""
+    short = head_of_path(tmp_path, DEMO_PATH, 31)
+    out = tmp_path / "jobs" / "job"
+    res = run_job(JobRequest(CELL, short, out, report_html=False))
+    assert res.status == "ok" and res.out == out
+    assert json.loads((out / "report.json").read_text())["metrics"]["waypoints"] == 31
+    return out
+
+
+def _staging_has(parent: Path, name: str) -> bool:
+    return any((p / name).exists() for p in parent.glob(f"{TMP_MARK}job.*"))
+
+
+def test_demo_killed_at_several_moments_leaves_the_old_or_the_new_job(old_job):
+    """kill -9 of the demo over an ok job of another path: each time the folder is either the old
+    complete job or the new complete one (byte for byte), and the next run tidies the leftovers."""
+    parent = old_job.parent
+    old = _snapshot(old_job)
+    # moments: fixed delays, and the moments the staging folder reaches a given stage
+    moments: list[tuple[str, object]] = [
+        ("delay", 0.3),
+        ("staged", "program.csv"),  # programs written, report.json not yet
+        ("staged", "report.json"),  # report written, verify running
+        ("delay", 4.5),  # about the end: before or after the swap
+    ]
+    states = []
+    for kind, arg in moments:
+        proc = subprocess.Popen(_demo_cmd(old_job), env=_env(), stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        t0 = time.monotonic()
+        while proc.poll() is None:
+            if kind == "delay" and time.monotonic() - t0 >= arg:
+                break
+            if kind == "staged" and _staging_has(parent, arg):
+                break
+            time.sleep(0.005)
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        states.append((kind, arg, proc.returncode, _snapshot(old_job)))
+    # an uninterrupted run gives the new job (and removes what the killed runs left)
+    done = subprocess.run(_demo_cmd(old_job), env=_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    new = _snapshot(old_job)
+    assert json.loads(new["report.json"])["metrics"]["waypoints"] == 421
+    assert _leftovers(parent) == []
+    killed = 0
+    for kind, arg, rc, state in states:
+        assert state in (old, new), f"kill at {kind} {arg}: a mix of {sorted(state)}"
+        killed += rc == -signal.SIGKILL
+    assert killed >= 3  # the moments did catch running jobs (the staged ones always do)
+    assert states[1][3] == old and states[2][3] == old  # killed before the swap: the old job
+    assert verify_job(old_job).ok
+
+
+def test_kill_between_the_two_renames_is_recovered(tmp_path, old_job):
+    """Without an atomic exchange the old folder is moved aside first; a kill right then leaves
+    no folder at the target, and the next run puts the old job back before it starts."""
+    old = _snapshot(old_job)
+    aside = old_job.parent / f"{OLD_MARK}job.999999999"  # a pid that cannot be alive
+    os.replace(old_job, aside)
+    stage = StagedFolder(old_job)
+    folder = stage.open()
+    assert _snapshot(old_job) == old and not aside.exists()
+    stage.discard()
+    assert _snapshot(old_job) == old and _leftovers(old_job.parent) == [] and not folder.exists()
+
+
+def test_swap_without_exchange_uses_two_renames(tmp_path, monkeypatch):
+    import trajgen.jobfolder as jf
+
+    monkeypatch.setattr(jf, "_exchange", lambda a, b: False)
+    final, new, aside = tmp_path / "job", tmp_path / ".tmp-job.1", tmp_path / ".old-job.1"
+    final.mkdir()
+    (final / "report.json").write_text("old")
+    new.mkdir()
+    (new / "report.json").write_text("new")
+    swap_in(new, final, aside)
+    assert (final / "report.json").read_text() == "new" and not new.exists() and not aside.exists()
+
+
+def test_full_disk_during_a_rerun_is_exit_2_and_keeps_the_old_job(old_job, monkeypatch):
+    """ENOSPC while the programs are written (in-process: fsync of program.mod raises it)."""
+    old = _snapshot(old_job)
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        if "program.mod" in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    res = CliRunner().invoke(cli, ["run", str(CELL), str(head_of_path(old_job.parent.parent, DEMO_PATH, 8)),
+                                   "--out", str(old_job), "--no-report"])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.output
+    assert str(old_job) in lines[0] and "No space left on device" in lines[0] and "left as it was" in lines[0]
+    assert _snapshot(old_job) == old and _leftovers(old_job.parent) == []
+
+
+def _can_mount_tmpfs(where: Path) -> bool:
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        return False
+    where.mkdir()
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=300k", "tmpfs", str(where)],
+                        capture_output=True).returncode == 0
+    return ok
+
+
+def test_full_tmpfs_during_a_rerun_is_exit_2_and_keeps_the_old_job(tmp_path):
+    """A real full disk: a 300 kB tmpfs holds a 6-waypoint job (124 kB), not a 40-waypoint one
+    beside it (340 kB) (root only)."""
+    disk = tmp_path / "disk"
+    if not _can_mount_tmpfs(disk):
+        pytest.skip("needs root and a mountable tmpfs")
+    try:
+        out = disk / "job"
+        short = head_of_path(tmp_path, DEMO_PATH, 6)
+        first = subprocess.run([sys.executable, "-m", "trajgen", "run", str(CELL), str(short), "--out", str(out),
+                                "--no-report", "--format", "csv"], env=_env(), capture_output=True, text=True)
+        assert first.returncode == 0, first.stderr
+        old = _snapshot(out)
+        longer = head_of_path(tmp_path, DEMO_PATH, 40)
+        res = subprocess.run(_demo_cmd(out, longer), env=_env(), capture_output=True, text=True, timeout=120)
+        assert res.returncode == 2, res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+        assert "No space left on device" in res.stderr
+        assert _snapshot(out) == old and _leftovers(disk) == []
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+@pytest.mark.parametrize(("umask", "file_mode", "dir_mode"), [(0o022, 0o644, 0o755), (0o077, 0o600, 0o700),
+                                                                (0o002, 0o664, 0o775)])
+def test_files_honour_the_umask(tmp_path, umask, file_mode, dir_mode):
+    short = head_of_path(tmp_path, DEMO_PATH, 6)
+    before = os.umask(umask)
+    try:
+        res = run_job(JobRequest(CELL, short, tmp_path / "job", report_html=False))
+    finally:
+        os.umask(before)
+    assert res.status == "ok"
+    assert stat.S_IMODE((tmp_path / "job").stat().st_mode) == dir_mode
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in (tmp_path / "job").iterdir()}
+    assert "program.csv" in modes and set(modes.values()) == {file_mode}, modes
+
+
+def test_rerun_keeps_other_files_and_inputs_inside_the_folder(tmp_path):
+    """Files that are not job outputs stay (a path kept in the job folder, a note); the report's
+    input locations, relative to the job folder, still point right after the swap."""
+    out = tmp_path / "job"
+    out.mkdir()
+    path = head_of_path(out, DEMO_PATH, 6)  # the path lives inside the job folder
+    (out / "notes.txt").write_text("keep me")
+    for _ in range(2):
+        res = run_job(JobRequest(CELL, path, out, report_html=False))
+        assert res.status == "ok"
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["inputs"]["path"]["location"] == path.name
+    assert (out / "notes.txt").read_text() == "keep me" and path.is_file()
+    assert verify_job(out).ok
+    assert _leftovers(tmp_path) == []
+
+
+def test_an_input_error_replaces_the_job_with_its_report(old_job, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("# trajgen-path 1\nx,y,z\n1,2,3\n")
+    res = CliRunner().invoke(cli, ["run", str(CELL), str(bad), "--out", str(old_job), "--no-report"])
+    assert res.exit_code == 2
+    assert sorted(p.name for p in old_job.iterdir()) == ["report.json"]
+    assert json.loads((old_job / "report.json").read_text())["status"] == "error"
+    assert _leftovers(old_job.parent) == []
+
+
+def test_a_target_holding_a_folder_is_refused(tmp_path):
+    out = tmp_path / "job"
+    (out / "sub").mkdir(parents=True)
+    res = CliRunner().invoke(cli, ["run", str(CELL), str(DEMO_PATH), "--out", str(out), "--no-report"])
+    assert res.exit_code == 2 and "holds a folder (sub)" in res.stderr
+    assert (out / "sub").is_dir() and _leftovers(tmp_path) == []
