@@ -21,6 +21,8 @@ import ctypes
 import errno
 import os
 import shutil
+import stat
+from collections.abc import Iterable
 from pathlib import Path
 
 from .errors import InputError
@@ -229,3 +231,77 @@ def output_error(exc: OSError, final: Path) -> OutputError:
     """One line: the job folder, the OS's reason, and that the previous job is untouched."""
     reason = exc.strerror or str(exc)
     return OutputError(f"cannot write the job folder: {reason}; the previous content is left as it was", final)
+
+
+# ---------------------------------------------------------------------------------------
+# output checks before any work (DESIGN.md §4.4: an output that cannot be written is exit 2)
+
+KERNEL_TREES = ("/proc", "/sys", "/dev")  # kernel filesystems and devices, not a place for outputs
+KERNEL_EXCEPT = ("/dev/shm",)  # a tmpfs users may write to
+
+
+def check_output(out: Path, kind: str, inputs: Iterable[Path | None] = ()) -> None:
+    """Refuse an output that cannot (or must not) be written, before any work is done.
+
+    ``kind``: ``"job"`` (a job folder, swapped in as a whole: ``trajgen run``), ``"folder"``
+    (a folder written into: ``trajgen batch``) or ``"file"`` (``trajgen path``, ``grade``).
+    Refused, each with :class:`OutputError` (exit 2, one line naming ``--out``): a place under
+    /proc, /sys or /dev (but /dev/shm); a device, FIFO or socket (``/dev/null``); an existing
+    file where a folder is expected or a folder where a file is; an output that is one of the
+    ``inputs``; for a job folder, a folder holding a subfolder (not a job folder), one that
+    holds the working folder, or one that would replace an input kept in it under a job
+    output's name; and a place where nothing can be created (read-only, immutable, not
+    permitted), found by creating and removing a probe folder where the output will be written.
+    """
+    if kind not in ("job", "folder", "file"):
+        raise ValueError(f"kind must be job, folder or file, not {kind!r}")
+    out = Path(out)
+    real = Path(os.path.realpath(out))
+
+    def refuse(why: str) -> OutputError:
+        return OutputError(why, out, key="--out")
+
+    under = next((t for t in KERNEL_TREES if real == Path(t) or Path(t) in real.parents), None)
+    if under is not None and not any(real == Path(e) or Path(e) in real.parents for e in KERNEL_EXCEPT):
+        raise refuse(f"is under {under} (a kernel filesystem or device): expected a {_noun(kind)} on a disk")
+    if real.exists() or real.is_symlink():
+        st = real.stat()
+        if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+            raise refuse(f"is a device, FIFO or socket, not a {_noun(kind)}")
+        if kind == "file" and stat.S_ISDIR(st.st_mode):
+            raise refuse("is an existing folder: expected a file name")
+        if kind != "file" and not stat.S_ISDIR(st.st_mode):
+            raise refuse("is an existing file: expected a folder (new, empty, or an earlier job's)")
+    for given in inputs:
+        if given is None:
+            continue
+        src = Path(os.path.realpath(given))
+        if src == real:
+            raise refuse(f"is also an input ({given}): it would be overwritten; write elsewhere")
+        if kind == "job" and src.parent == real and is_job_output(src.name):
+            raise refuse(f"holds the input {src.name} under a job output's name; it would be replaced")
+    if kind == "job":
+        cwd = Path(os.path.realpath(os.getcwd()))
+        if cwd == real or real in cwd.parents:
+            raise refuse("holds the working folder; the job folder is replaced as a whole: "
+                         "write to a folder of its own")
+        if real.is_dir():
+            sub = next((p.name for p in sorted(real.iterdir()) if p.is_dir() and not p.is_symlink()), None)
+            if sub is not None:
+                raise refuse(f"holds a folder ({sub}); a job folder holds only files: expected a new or "
+                             "empty folder, or an earlier job's folder")
+    where = real if kind == "folder" and real.is_dir() else real.parent
+    while not where.exists():
+        where = where.parent
+    if not where.is_dir():
+        raise refuse(f"{where} is a file, not a folder")
+    probe = where / f".trajgen-probe-{os.getpid()}"
+    try:
+        os.mkdir(probe)
+        os.rmdir(probe)
+    except OSError as exc:
+        raise refuse(f"cannot write in {where}: {exc.strerror or exc}") from None
+
+
+def _noun(kind: str) -> str:
+    return "file" if kind == "file" else "folder"

@@ -16,6 +16,7 @@ import click
 
 from ..batch import FolderLockedError, ManifestError, read_manifest, run_batch
 from ..batch.dask_executor import ClusterError  # no Dask import: that happens only with --executor dask
+from ..jobfolder import check_output
 
 
 class _Progress:
@@ -77,7 +78,7 @@ class _Progress:
 
 @click.command()
 @click.argument("manifest", type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path, file_okay=False),
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
               help="Batch output folder (one sub-folder per job, summary.csv, summary.json).")
 @click.option("-j", "--jobs", "jobs", type=click.IntRange(min=1), default=None,
               help="Worker processes (default: the number of CPU cores).")
@@ -106,6 +107,7 @@ def batch(manifest: Path, out: Path, jobs: int | None, force: bool, wait: bool, 
     (--out on a filesystem the workers share; see docs/batch.md).
     """
     err = sys.stderr
+    check_output(out, "folder", [manifest])  # before any work (exit 2)
     if executor == "local" and scheduler is not None:
         click.echo("trajgen: error: --scheduler applies to --executor dask", err=True)
         sys.exit(2)

@@ -17,6 +17,7 @@ from ..cad.raster import REGIONS, raster_path
 from ..cad.roughing import roughing_path
 from ..errors import InputError
 from ..fileio import atomic_write_bytes, sha256_file
+from ..jobfolder import check_output
 from ..pathfile import read_path, write_path
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
@@ -79,6 +80,7 @@ def roughing_cmd(
     forward: str | None,
 ) -> None:
     """Closed roughing loop at --margin-mm above the sole's feather edge of MESH."""
+    check_output(out, "file", [mesh])
     m, hdr = _load(mesh, units, up, forward)
     p = roughing_path(
         m,
@@ -131,6 +133,7 @@ def raster_cmd(
     feed: str = "travel",
 ) -> None:
     """Zig-zag raster over a region of the upper of MESH (polishing, cream, spray)."""
+    check_output(out, "file", [mesh])
     m, hdr = _load(mesh, units, up, forward)
     p = raster_path(m, region, spacing_mm, step_mm, tilt_tol_deg, speed, file=str(mesh), feed=feed)
     write_path(out, p, hdr)
@@ -163,6 +166,7 @@ def grade(
     forward: str | None,
 ) -> None:
     """Grade a path file (CSV) or a last mesh (STL, OBJ, PLY) from --from-size to --to-size."""
+    check_output(out, "file", [source, last])
     if not source.is_file():
         raise InputError("file not found", source)
     if source.suffix.lower() in MESH_SUFFIXES:

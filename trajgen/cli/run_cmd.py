@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from ..job import JobRequest, run_job
+from ..jobfolder import check_output
 
 
 @click.command()
@@ -35,6 +36,7 @@ def run(
 
     Exit 0 ok, 2 bad input, 3 not converged (report.json says why; no program written).
     """
+    check_output(out, "job", [cell, path])  # before any work (exit 2)
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
