@@ -77,11 +77,13 @@ def run_job(req: JobRequest) -> JobResult:
     stage = StagedFolder(Path(req.out))
     folder = stage.open()
     try:
+        _check_formats(req)
         res = _run_job(req, folder)
     except OutputError:
         stage.discard()
         raise
-    except InputError:
+    except InputError as exc:
+        _ensure_error_report(folder, req, exc)
         stage.commit()  # the error's report.json is this run's job
         raise
     except OSError as exc:
@@ -95,6 +97,36 @@ def run_job(req: JobRequest) -> JobResult:
     stage.commit()
     res.out = Path(req.out)
     return res
+
+
+def _check_formats(req: JobRequest) -> None:
+    """Every program format known, before any work: ``--format``'s, else the cell's."""
+    from .cell import load_cell
+    from .programs import WRITERS
+
+    formats, file, key = req.formats, None, "--format"
+    if not formats:
+        try:
+            cell = load_cell(req.cell)
+        except InputError:
+            return  # build_setup reports the bad cell
+        formats, file, key = cell.output.formats, cell.file, "output.formats"
+    bad = [f for f in formats if f not in WRITERS]
+    if bad:
+        raise InputError(f"unknown program format '{bad[0]}'; known formats: {', '.join(sorted(WRITERS))}",
+                         file, key=key)
+
+
+def _ensure_error_report(out: Path, req: JobRequest, exc: InputError) -> None:
+    """An input error found after the load still leaves report.json (status error), no program."""
+    try:
+        status = json.loads((out / "report.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        status = None
+    if status != "error":
+        report = _base_report(req, _input_hashes(req), "error")
+        report["error"] = {"kind": "input", "message": str(exc)}
+        _finish_failed(out, report, req=req)
 
 
 def _run_job(req: JobRequest, out: Path) -> JobResult:
