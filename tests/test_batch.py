@@ -151,28 +151,39 @@ def test_summary_skip_and_rerun_of_exactly_the_changed_job(tmp_path, data):
         assert not any(p.name.startswith("program") for p in (out / jid).iterdir())
     assert not [p for p in out.iterdir() if p.name.startswith((".tmp-", ".old-"))]
 
-    # second run: every ok job skipped (files untouched), the failed ones rerun to the same result
+    # second run: every ok and not-converged job skipped (files untouched: the result is
+    # deterministic), the one in error reruns to the same result
     stamps = {j: (out / j / "program.csv").stat().st_mtime_ns for j in ("a", "b45")}
+    far_stamp = (out / "far" / "report.json").stat().st_mtime_ns
     res2 = run_batch(read_manifest(man), out, jobs=2)
     assert res2.exit_code == 1
     skipped = {r["id"]: r["skipped"] for r in res2.records}
-    assert skipped == {"a": True, "b45": True, "far": False, "bad": False}
+    assert skipped == {"a": True, "b45": True, "far": True, "bad": False}
     assert {j: (out / j / "program.csv").stat().st_mtime_ns for j in stamps} == stamps
+    assert (out / "far" / "report.json").stat().st_mtime_ns == far_stamp
+    assert res2.records[2]["status"] == "not_converged"
     rows2, _ = _summary(out)
     assert [{k: r[k] for k in STABLE} for r in rows2] == [{k: r[k] for k in STABLE} for r in rows]
 
-    # change b.csv's content (a comment line): exactly b45 reruns (and the failed ones)
+    # change b.csv's content (a comment line): exactly b45 reruns (and the one in error)
     with open(data / "b.csv", "a") as fh:
         fh.write("# edited: new CAD export\n")
     res3 = run_batch(read_manifest(man), out, jobs=1)
-    assert [r["id"] for r in res3.records if not r["skipped"]] == ["b45", "far", "bad"]
+    assert [r["id"] for r in res3.records if not r["skipped"]] == ["b45", "bad"]
     assert (out / "a" / "program.csv").stat().st_mtime_ns == stamps["a"]
     assert (out / "b45" / "program.csv").stat().st_mtime_ns != stamps["b45"]
     # a job folder damaged by hand (its program deleted) is not trusted: it reruns
     (out / "a" / "program.csv").unlink()
     res4 = run_batch(read_manifest(man), out, jobs=2)
-    assert [r["id"] for r in res4.records if not r["skipped"]] == ["a", "far", "bad"]
+    assert [r["id"] for r in res4.records if not r["skipped"]] == ["a", "bad"]
     assert (out / "a" / "program.csv").is_file()
+    # --retry-failed reruns the not-converged job too, to the same result
+    res5 = CliRunner().invoke(cli, ["batch", str(man), "--out", str(out), "-j", "2", "--retry-failed"])
+    assert res5.exit_code == 1, res5.output
+    assert "far: not_converged" in res5.stderr and "a: skipped (unchanged since its ok run)" in res5.stderr
+    assert (out / "far" / "report.json").stat().st_mtime_ns != far_stamp
+    rows5, _ = _summary(out)
+    assert [r["skipped"] for r in rows5] == ["yes", "yes", "no", "no"]
 
 
 def test_all_ok_exit_0_and_not_converged_exit_3(tmp_path, data):

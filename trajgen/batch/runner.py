@@ -12,7 +12,8 @@
 - **Skip key**: SHA-256 over the tool version, the content hashes of the cell and of every file
   it references (URDF, meshes), of the path or mesh, and the job's settings (operation,
   derivation parameters, sizes, tool, formats). A job whose key equals the one in
-  ``DIR/<id>/batch.json`` from a successful (``ok``) run is skipped unless ``force``.
+  ``DIR/<id>/batch.json`` from an ``ok`` or ``not_converged`` run is skipped unless ``force``
+  (a not-converged one also unless ``retry_failed``); jobs in error are rerun.
 - **Lock**: the whole run holds ``DIR/.lock`` (:class:`~trajgen.batch.lock.FolderLock`).
 """
 
@@ -132,12 +133,15 @@ def run_batch(
     executor: str = "local",
     scheduler: str | None = None,
     connect_timeout_s: float = 10.0,
+    retry_failed: bool = False,
 ) -> BatchResult:
     """Run every job of ``manifest`` into ``out`` (see the module doc) and write the summaries.
 
     ``jobs``: worker processes (default: the CPU count, at most the number of jobs to run);
     ``timeout_s``: wall-time limit per job (s), None for none; ``report_html``: write each
-    job's HTML report (as ``trajgen run`` does; part of the skip key). Returns the records in manifest
+    job's HTML report (as ``trajgen run`` does; part of the skip key); ``retry_failed``: rerun
+    unchanged not-converged jobs too (by default they keep their report, the result being
+    deterministic). Returns the records in manifest
     order and the batch exit code: 0 all ok, 3 some not converged (none in error), 1 some
     job in error (bad input, internal error, crash or timeout: see its report.json).
     Raises :class:`~trajgen.batch.lock.FolderLockedError` when another run holds ``out``.
@@ -170,12 +174,14 @@ def run_batch(
         todo: list[tuple[BatchJob, str, dict]] = []
         done = 0
         cache: dict = {}
+        # a deterministic result of unchanged inputs is kept: ok, and not converged unless retried
+        skip_status = ("ok",) if retry_failed else ("ok", "not_converged")
         for job in manifest.jobs:
             inputs = job_inputs(job, cache, report_html)
             key = job_key(inputs)
             prev = _previous(out / job.id)
-            if (not force and prev is not None and prev.get("key") == key and prev.get("status") == "ok"
-                    and _intact(out / job.id)):
+            if (not force and prev is not None and prev.get("key") == key
+                    and prev.get("status") in skip_status and _intact(out / job.id, prev["status"])):
                 rec = dict(prev, skipped=True)
                 records[job.id] = rec
                 done += 1
@@ -233,13 +239,13 @@ def _previous(folder: Path) -> dict | None:
         return None
 
 
-def _intact(folder: Path) -> bool:
-    """The ok job folder still holds its report and every output the report lists."""
+def _intact(folder: Path, status: str = "ok") -> bool:
+    """The job folder still holds its report (of ``status``) and every output the report lists."""
     try:
         report = json.loads((folder / "report.json").read_text())
     except (OSError, ValueError):
         return False
-    return report.get("status") == "ok" and all((folder / f).is_file() for f in report.get("outputs", []))
+    return report.get("status") == status and all((folder / f).is_file() for f in report.get("outputs", []))
 
 
 def _clean_leftovers(out: Path) -> None:

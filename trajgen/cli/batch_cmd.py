@@ -48,7 +48,7 @@ class _Progress:
     def _describe(what: str, rec: dict) -> str:
         m = rec.get("metrics") or {}
         if what == "skip":
-            return f"trajgen batch: {rec['id']}: skipped (unchanged since its ok run)"
+            return f"trajgen batch: {rec['id']}: skipped (unchanged since its {rec.get('status', 'ok')} run)"
         parts = [f"trajgen batch: {rec['id']}: {rec['status']}"]
         if rec.get("kind"):
             parts.append(f"({rec['kind']})")
@@ -82,7 +82,9 @@ class _Progress:
               help="Batch output folder (one sub-folder per job, summary.csv, summary.json).")
 @click.option("-j", "--jobs", "jobs", type=click.IntRange(min=1), default=None,
               help="Worker processes (default: the number of CPU cores).")
-@click.option("--force", is_flag=True, help="Rerun every job, even those unchanged since their ok run.")
+@click.option("--force", is_flag=True, help="Rerun every job, even those unchanged since their last run.")
+@click.option("--retry-failed", is_flag=True,
+              help="Rerun unchanged not-converged jobs too (by default they keep their report).")
 @click.option("--wait", is_flag=True, help="Wait for another batch on the same folder instead of refusing.")
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Stop a job after this many seconds (recorded as error/timeout).")
@@ -95,13 +97,14 @@ class _Progress:
 @click.option("--connect-timeout", "connect_timeout_s", type=click.FloatRange(min=0, min_open=True),
               default=10.0, show_default=True,
               help="Seconds to reach the Dask scheduler and for a first worker to be there.")
-def batch(manifest: Path, out: Path, jobs: int | None, force: bool, wait: bool, timeout_s: float | None,
-          no_report: bool, as_json: bool, executor: str, scheduler: str | None,
+def batch(manifest: Path, out: Path, jobs: int | None, force: bool, retry_failed: bool, wait: bool,
+          timeout_s: float | None, no_report: bool, as_json: bool, executor: str, scheduler: str | None,
           connect_timeout_s: float) -> None:
     """Run every job of MANIFEST (CSV or JSON) into --out: one folder per job and the summaries.
 
     Unchanged jobs (same content hashes of cell, path or mesh, settings and tool version as
-    their last ok run) are skipped; a killed batch resumes where it stopped. Exit 0 all ok,
+    their last ok or not-converged run) are skipped (--retry-failed reruns the not-converged
+    ones); a killed batch resumes where it stopped. Exit 0 all ok,
     3 some not converged, 1 some job in error, 2 bad manifest, folder locked or Dask scheduler
     unreachable. With --executor dask --scheduler tcp://host:port the jobs run on a Dask cluster
     (--out on a filesystem the workers share; see docs/batch.md).
@@ -120,7 +123,7 @@ def batch(manifest: Path, out: Path, jobs: int | None, force: bool, wait: bool, 
     try:
         res = run_batch(man, out, jobs=jobs, force=force, wait=wait, timeout_s=timeout_s, on_event=progress,
                         report_html=not no_report, executor=executor, scheduler=scheduler,
-                        connect_timeout_s=connect_timeout_s)
+                        connect_timeout_s=connect_timeout_s, retry_failed=retry_failed)
     except (FolderLockedError, ClusterError) as exc:
         progress.close()
         click.echo(f"trajgen: error: {exc}", err=True)
