@@ -48,6 +48,9 @@ class JobRequest:
     tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
     global_search: str | None = None  # override optimize.global_search (auto | always | off)
     verify: bool = True
+    # build the job in a hidden folder beside ``out`` and swap it in at the end (DESIGN.md §4.3);
+    # False when ``out`` is already a private temporary folder (the batch's)
+    staged: bool = True
 
 
 @dataclass
@@ -62,8 +65,74 @@ class JobResult:
 
 
 def run_job(req: JobRequest) -> JobResult:
-    """Run one job and write its output folder (DESIGN.md §4.3)."""
-    out = Path(req.out)
+    """Run one job and write its output folder (DESIGN.md §4.3) as one unit.
+
+    The job is written into a hidden folder beside ``req.out`` and swapped in at the end
+    (:mod:`trajgen.jobfolder`); an input error's report is swapped in too, an internal error
+    or a full disk leaves the previous folder as it was (the latter raises
+    :class:`~trajgen.jobfolder.OutputError`, exit 2).
+    """
+    if not req.staged:
+        return _run_job(req, Path(req.out))
+    from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
+
+    stage = StagedFolder(Path(req.out))
+    folder = stage.open()
+    try:
+        _check_formats(req)
+        res = _run_job(req, folder)
+    except OutputError:
+        stage.discard()
+        raise
+    except InputError as exc:
+        _ensure_error_report(folder, req, exc)
+        stage.commit()  # the error's report.json is this run's job
+        raise
+    except OSError as exc:
+        stage.discard()
+        if is_disk_error(exc, folder):
+            raise output_error(exc, stage.final) from None
+        raise
+    except BaseException:
+        stage.discard()
+        raise
+    stage.commit()
+    res.out = Path(req.out)
+    return res
+
+
+def _check_formats(req: JobRequest) -> None:
+    """Every program format known, before any work: ``--format``'s, else the cell's."""
+    from .cell import load_cell
+    from .programs import WRITERS
+
+    formats, file, key = req.formats, None, "--format"
+    if not formats:
+        try:
+            cell = load_cell(req.cell)
+        except InputError:
+            return  # build_setup reports the bad cell
+        formats, file, key = cell.output.formats, cell.file, "output.formats"
+    bad = [f for f in formats if f not in WRITERS]
+    if bad:
+        raise InputError(f"unknown program format '{bad[0]}'; known formats: {', '.join(sorted(WRITERS))}",
+                         file, key=key)
+
+
+def _ensure_error_report(out: Path, req: JobRequest, exc: InputError) -> None:
+    """An input error found after the load still leaves report.json (status error), no program."""
+    try:
+        status = json.loads((out / "report.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        status = None
+    if status != "error":
+        report = _base_report(req, _input_hashes(req), "error")
+        report["error"] = {"kind": "input", "message": str(exc)}
+        _finish_failed(out, report, req=req)
+
+
+def _run_job(req: JobRequest, out: Path) -> JobResult:
+    """The job's stages, written into ``out`` (the staging folder, or the batch's own)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     inputs = _input_hashes(req)
