@@ -7,6 +7,8 @@ YAML lengths are mm and angles degrees; the objects built here are SI (m, rad).
 
 from __future__ import annotations
 
+import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +18,86 @@ import yaml
 
 from .errors import InputError
 from .geometry import pose_se3
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The accepted range of one setting, in the cell file's units (``docs/limits.md``)."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    lo_open: bool = False  # lo itself excluded
+
+    def holds(self, v: float) -> bool:
+        return (v > self.lo if self.lo_open else v >= self.lo) and v <= self.hi
+
+    def text(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        return f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]{unit}"
+
+
+# Physically plausible ranges of every number in a cell (a cell is at most a few metres, a
+# wheel at most a metre); they keep every derived size finite. One declaration per kind here,
+# the optimiser's settings in OPTIMIZE_SETTINGS below; docs/limits.md lists them.
+MAX_LIST = 64  # numbers in one list (joint values, limits)
+POSITION_MM = Bound(-10_000.0, 10_000.0, "mm")  # any pose's xyz
+RPY_DEG = Bound(-360.0, 360.0, "°")  # any pose's rpy_deg
+JOINT_DEG = Bound(-720.0, 720.0, "°")  # home_deg, locked_deg, virtual joint ranges
+VELOCITY_DEG_S = Bound(1.0, 10_000.0, "°/s")
+ACCELERATION_DEG_S2 = Bound(1.0, 100_000.0, "°/s²")
+JERK_DEG_S3 = Bound(1.0, 10_000_000.0, "°/s³")
+TOOL_RADIUS_MM = Bound(0.0, 1_000.0, "mm", lo_open=True)  # R_mm, r_mm, radius_mm
+TOOL_LENGTH_MM = Bound(0.0, 2_000.0, "mm", lo_open=True)  # length_mm
+STANDOFF_MM = Bound(0.0, 2_000.0, "mm")
+FEED_ANGLE_DEG = Bound(-360.0, 360.0, "°")
+TILT_DEG = Bound(-89.0, 89.0, "°")
+TILT_TOLERANCE_DEG = Bound(0.0, 45.0, "°")
+VIRTUAL_INERTIA = Bound(0.0, 1e6, "", lo_open=True)
+OBSTACLE_SIZE_MM = Bound(0.0, 20_000.0, "mm", lo_open=True)  # box edges, cylinder and sphere sizes
+FEED_SPEED_MM_S = Bound(0.1, 5_000.0, "mm/s")  # process.feed_speed_mm_s and the path's speed column
+APPROACH_MM = Bound(0.0, 500.0, "mm")
+RATE_HZ = Bound(1.0, 10_000.0, "Hz")
+MAX_LINES = Bound(50, 1_000_000, "lines")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One ``optimize`` setting: YAML key, OptimizeSpec attribute, bound, default (YAML units)
+    and the factor to SI. cell.py validates by it, build.py reads the attribute."""
+
+    key: str
+    attr: str
+    bound: Bound
+    default: float
+    scale: float = 1.0
+    integer: bool = False
+
+
+_DEG = math.pi / 180.0
+OPTIMIZE_SETTINGS = (
+    Setting("joint_limit_margin_deg", "joint_limit_margin", Bound(0.0, 90.0, "°", lo_open=True), 10.0, _DEG),
+    Setting("clearance_min_mm", "clearance_min", Bound(0.0, 1_000.0, "mm"), 5.0, 1e-3),
+    Setting("clearance_influence_mm", "clearance_influence", Bound(0.0, 2_000.0, "mm", lo_open=True), 60.0, 1e-3),
+    Setting("manipulability_min", "manipulability_min", Bound(0.0, 1_000.0), 0.01),
+    Setting("max_joint_step_deg", "max_joint_step", Bound(0.0, 360.0, "°", lo_open=True), 5.0, _DEG),
+    Setting("step_mm", "step", Bound(0.01, 100.0, "mm"), 2.0, 1e-3),
+    Setting("gain", "gain", Bound(0.0, 1.0, lo_open=True), 1.0),
+    Setting("null_gain", "null_gain", Bound(0.0, 1_000.0), 1.0),
+    Setting("max_iterations", "max_iterations", Bound(1, 10_000, "iterations"), 60, integer=True),
+    Setting("seeds", "seeds", Bound(1, 64, "starts"), 1, integer=True),
+)
+TOLERANCE_SETTINGS = (
+    Setting("position_mm", "tol_position", Bound(0.0001, 10.0, "mm"), 0.1, 1e-3),
+    Setting("orientation_deg", "tol_orientation", Bound(0.0001, 10.0, "°"), 0.1, _DEG),
+)
+WEIGHT = Bound(0.0, 1e6)
+
+
+def _si(key: str) -> float:
+    """The default of an ``optimize`` (or ``optimize.tolerance``) setting, SI."""
+    st = next(x for x in OPTIMIZE_SETTINGS + TOLERANCE_SETTINGS if x.key == key)
+    return st.default if st.integer else st.default * st.scale
 
 
 @dataclass
@@ -107,20 +189,21 @@ class OptimizeSpec:
     strategy: str = "most_critical"
     objectives: list[str] = field(default_factory=lambda: ["joint_limits"])
     weights: dict[str, float] = field(default_factory=dict)
-    joint_limit_margin: float = np.radians(10.0)
-    clearance_min: float = 0.005
-    clearance_influence: float = 0.060
-    manipulability_min: float = 0.01
+    # the numeric settings' bounds and defaults are declared once, in OPTIMIZE_SETTINGS
+    joint_limit_margin: float = _si("joint_limit_margin_deg")
+    clearance_min: float = _si("clearance_min_mm")
+    clearance_influence: float = _si("clearance_influence_mm")
+    manipulability_min: float = _si("manipulability_min")
     singularity_wrist_only: bool = False
-    max_joint_step: float = np.radians(5.0)
-    tol_position: float = 1e-4
-    tol_orientation: float = np.radians(0.1)
-    step: float = 0.002
-    gain: float = 1.0
-    null_gain: float = 1.0
+    max_joint_step: float = _si("max_joint_step_deg")
+    tol_position: float = _si("position_mm")
+    tol_orientation: float = _si("orientation_deg")
+    step: float = _si("step_mm")
+    gain: float = _si("gain")
+    null_gain: float = _si("null_gain")
     correction_null_steps: str = "all"  # "all" | "sub_steps": which corrections at a waypoint take the null step
-    max_iterations: int = 60
-    seeds: int = 1
+    max_iterations: int = int(_si("max_iterations"))
+    seeds: int = int(_si("seeds"))
     allowed_contacts: list[tuple[str, str]] = field(default_factory=list)
 
 
@@ -169,6 +252,134 @@ OBJECTIVES = ("joint_limits", "clearance", "singularity", "orientation")
 FORMATS_HINT = "csv, json, rapid, krl, urscript, fanuc, egm, rsi"
 
 
+
+
+# ---------------------------------------------------------------------------------------
+# the YAML reader: bounded in size, depth and alias expansion; duplicate keys refused
+# ---------------------------------------------------------------------------------------
+
+MAX_CELL_BYTES = 1 << 20  # 1 MiB: a cell file is a few kB
+MAX_YAML_DEPTH = 32  # nesting of mappings and lists (the bundled cells need 5)
+MAX_YAML_NODES = 100_000  # scalars, lists and mappings, every alias counted at its full size
+MAX_NAME_CHARS = 200  # the cell's name (copied into every program header)
+
+
+class _YamlLimit(Exception):
+    """A document beyond one of the bounds above, or a duplicate key (``line`` = where)."""
+
+    def __init__(self, message: str, line: int | None, key: str | None = None) -> None:
+        super().__init__(message)
+        self.line = line
+        self.key = key
+
+
+class _CellLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that counts what it composes before anything is built from it.
+
+    An alias adds the full size of the node it names (a "billion laughs" document is refused
+    after :data:`MAX_YAML_NODES`, without being expanded), nesting deeper than
+    :data:`MAX_YAML_DEPTH` is refused before Python's recursion limit, and a mapping that
+    repeats a key is refused naming the key and both lines (YAML would keep the last one).
+    """
+
+    def __init__(self, stream) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._nodes = 0
+        self._sizes: dict[int, int] = {}
+
+    def _count(self, n: int, mark) -> None:
+        self._nodes += n
+        if self._nodes > MAX_YAML_NODES:
+            raise _YamlLimit(
+                f"the document expands to more than {MAX_YAML_NODES} values (aliases counted at "
+                "their full size); a cell needs a few hundred",
+                mark.line + 1 if mark is not None else None,
+            )
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            target = self.anchors.get(event.anchor)
+            if target is not None:
+                self._count(self._sizes.get(id(target), 1), event.start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            mark = self.peek_event().start_mark
+            raise _YamlLimit(
+                f"nested deeper than {MAX_YAML_DEPTH} levels of lists and mappings", mark.line + 1
+            )
+        start = self._nodes
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        self._count(1, node.start_mark)
+        self._sizes[id(node)] = self._nodes - start
+        return node
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[tuple[str, str], int] = {}
+            for k, _ in node.value:
+                if not isinstance(k, yaml.ScalarNode) or k.tag == "tag:yaml.org,2002:merge":
+                    continue
+                line = k.start_mark.line + 1
+                if (k.tag, k.value) in seen:
+                    raise _YamlLimit(
+                        f"duplicate key {_short(k.value)} (first on line {seen[(k.tag, k.value)]}, "
+                        f"again on line {line}); each key may appear once",
+                        line,
+                        key=str(k.value)[:60],
+                    )
+                seen[(k.tag, k.value)] = line
+        return super().construct_mapping(node, deep)
+
+
+def read_yaml(file: Path, max_bytes: int = MAX_CELL_BYTES):
+    """The data of a YAML file read with the bounded safe loader; problems are InputError."""
+    try:
+        size = file.stat().st_size
+        if size > max_bytes:
+            raise InputError(
+                f"file too large ({size} bytes); a cell file may have at most {max_bytes} bytes", file
+            )
+        with file.open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+        if len(raw) > max_bytes:  # grew since the stat, or not a regular file
+            raise InputError(f"file too large; a cell file may have at most {max_bytes} bytes", file)
+        text = raw.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {_short(str(exc))}", file) from None
+    loader = _CellLoader(text)
+    try:
+        return loader.get_single_data()
+    except _YamlLimit as exc:
+        raise InputError(str(exc), file, key=exc.key, line=exc.line) from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        raise InputError(f"not valid YAML: {_short(str(getattr(exc, 'problem', None) or exc))}", file,
+                         line=line) from None
+    except RecursionError:  # a safety net: the depth bound above comes first
+        raise InputError(f"nested deeper than {MAX_YAML_DEPTH} levels of lists and mappings", file) from None
+    finally:
+        loader.dispose()
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 2
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 6
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlong = 40
+
+
+def _short(value) -> str:
+    """A bounded repr for messages: a rejected value is never formatted whole."""
+    return _REPR.repr(value)
+
+
 def _looks_numeric(text: str) -> bool:
     try:
         float(text)
@@ -197,7 +408,7 @@ class _Section:
         unknown = sorted(set(self.data) - set(keys))
         if unknown:
             raise InputError(
-                f"unknown key(s) {unknown}; allowed here: {sorted(keys)}", self.file, self.key(unknown[0])
+                f"unknown key(s) {_short(unknown)}; allowed here: {sorted(keys)}", self.file, self.key(unknown[0])
             )
 
     def has(self, k: str) -> bool:
@@ -214,75 +425,80 @@ class _Section:
         v = self.raw(k, required)
         return None if v is None else _Section(v, self.file, self.key(k))
 
-    def string(self, k: str, required: bool = True, default: str | None = None, choices=None) -> str:
+    def string(
+        self, k: str, required: bool = True, default: str | None = None, choices=None, max_chars: int = 4096
+    ) -> str:
         v = self.raw(k, required, default)
         if v is None:
             return v
         if not isinstance(v, str) or not v:
-            raise self.err(k, f"expected a non-empty string, got {v!r}")
+            raise self.err(k, f"expected a non-empty string, got {_short(v)}")
+        if len(v) > max_chars:
+            raise self.err(k, f"expected at most {max_chars} characters, got {len(v)}")
         if choices is not None and v not in choices:
-            raise self.err(k, f"expected one of {list(choices)}, got {v!r}")
+            raise self.err(k, f"expected one of {list(choices)}, got {_short(v)}")
         return v
 
     def number(
-        self, k: str, required: bool = True, default: float | None = None, lo=None, hi=None, lo_open=False
+        self, k: str, bound: Bound, required: bool = True, default: float | None = None
     ) -> float:
+        """A finite number within ``bound`` (in the YAML's units)."""
         v = self.raw(k, required, default)
         if v is None:
             return v
         if isinstance(v, str) and _looks_numeric(v):
             raise self.err(
-                k, f"expected a number, got the text {v!r} (YAML reads 1e-4 as text: write 1.0e-4)"
+                k, f"expected a number, got the text {_short(v)} (YAML reads 1e-4 as text: write 1.0e-4)"
             )
-        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-            raise self.err(k, f"expected a finite number, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.err(k, f"expected a finite number {bound.text()}, got {_short(v)}")
         v = float(v)
-        if lo is not None and (v < lo or (lo_open and v <= lo)):
-            raise self.err(k, f"expected a number {'>' if lo_open else '>='} {lo}, got {v:g}")
-        if hi is not None and v > hi:
-            raise self.err(k, f"expected a number <= {hi}, got {v:g}")
+        if not bound.holds(v):
+            raise self.err(k, f"expected a number {bound.text()}, got {v:g}")
         return v
 
-    def integer(self, k: str, required: bool = True, default: int | None = None, lo=None) -> int:
+    def integer(self, k: str, bound: Bound, required: bool = True, default: int | None = None) -> int:
+        """An integer within ``bound``."""
         v = self.raw(k, required, default)
         if v is None:
             return v
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(k, f"expected an integer, got {v!r}")
-        if lo is not None and v < lo:
-            raise self.err(k, f"expected an integer >= {lo}, got {v}")
+            raise self.err(k, f"expected an integer {bound.text()}, got {_short(v)}")
+        if not bound.holds(v):
+            raise self.err(k, f"expected an integer {bound.text()}, got {_short(v)}")
         return v
 
     def boolean(self, k: str, default: bool) -> bool:
         v = self.raw(k, False, default)
         if not isinstance(v, bool):
-            raise self.err(k, f"expected true or false, got {v!r}")
+            raise self.err(k, f"expected true or false, got {_short(v)}")
         return v
 
-    def vector(self, k: str, size: int | None, required: bool = True, positive: bool = False):
+    def vector(self, k: str, size: int | None, bound: Bound, required: bool = True):
+        """A list of ``size`` (any length ≥ 1 if None) finite numbers, each within ``bound``."""
         v = self.raw(k, required)
         if v is None:
             return None
         what = f"a list of {size} numbers" if size else "a list of numbers"
-        if not isinstance(v, list) or (size is not None and len(v) != size) or not v:
-            raise self.err(k, f"expected {what}, got {v!r}")
-        if any(isinstance(x, bool) or not isinstance(x, int | float) or not np.isfinite(x) for x in v):
-            raise self.err(k, f"expected {what}, got {v!r}")
-        arr = np.asarray(v, dtype=float)
-        if positive and np.any(arr <= 0):
-            raise self.err(k, f"expected positive numbers, got {v!r}")
-        return arr
+        if not isinstance(v, list) or (size is not None and len(v) != size) or not v or len(v) > MAX_LIST:
+            raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
+        if any(isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) for x in v):
+            raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
+        bad = [x for x in v if not bound.holds(float(x))]
+        if bad:
+            raise self.err(k, f"expected numbers {bound.text()}, got {float(bad[0]):g}")
+        return np.asarray(v, dtype=float)
 
     def string_list(self, k: str, required: bool = True, choices=None) -> list[str] | None:
         v = self.raw(k, required)
         if v is None:
             return None
         if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-            raise self.err(k, f"expected a list of strings, got {v!r}")
+            raise self.err(k, f"expected a list of strings, got {_short(v)}")
         if choices is not None:
             bad = [x for x in v if x not in choices]
             if bad:
-                raise self.err(k, f"unknown value(s) {bad}; expected some of {list(choices)}")
+                raise self.err(k, f"unknown value(s) {_short(bad)}; expected some of {list(choices)}")
         return list(v)
 
     def file_path(self, k: str, required: bool = True) -> Path | None:
@@ -299,21 +515,24 @@ class _Section:
         if s is None:
             return None
         s.allow("xyz", "rpy_deg")
-        xyz = s.vector("xyz", 3)
-        rpy = s.vector("rpy_deg", 3, required=False)
+        xyz = s.vector("xyz", 3, POSITION_MM)
+        rpy = s.vector("rpy_deg", 3, RPY_DEG, required=False)
         rpy = np.zeros(3) if rpy is None else rpy
         return pose_se3(xyz * 1e-3, np.radians(rpy))
 
-    def range_pair(self, k: str, value, scale: float) -> tuple[float, float]:
+    def range_pair(self, k: str, value, scale: float, bound: Bound) -> tuple[float, float]:
+        """``[min, max]`` with min < max, both finite and within ``bound``, times ``scale``."""
         if (
             not isinstance(value, list)
             or len(value) != 2
             or any(isinstance(x, bool) or not isinstance(x, int | float) for x in value)
         ):
-            raise self.err(k, f"expected a range [min, max], got {value!r}")
+            raise self.err(k, f"expected a range [min, max], got {_short(value)}")
+        if not all(math.isfinite(x) and bound.holds(float(x)) for x in value):
+            raise self.err(k, f"expected a range [min, max] {bound.text()}, got {_short(value)}")
         lo, hi = float(value[0]) * scale, float(value[1]) * scale
         if not lo < hi:
-            raise self.err(k, f"expected min < max, got {value!r} (empty or inverted range)")
+            raise self.err(k, f"expected min < max, got {_short(value)} (empty or inverted range)")
         return lo, hi
 
 
@@ -322,14 +541,7 @@ def load_cell(file: str | Path) -> Cell:
     file = Path(file).resolve()
     if not file.is_file():
         raise InputError("cell file not found", file)
-    try:
-        data = yaml.safe_load(file.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = mark.line + 1 if mark is not None else None
-        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file, line=line) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file) from None
+    data = read_yaml(file)
     top = _Section(data, file, "")
     top.allow(
         "name", "robot", "robot_holds", "workpiece", "tools", "obstacles", "process", "optimize", "output"
@@ -368,13 +580,14 @@ def _robot(s: _Section) -> RobotSpec:
     joints = s.string_list("joints", required=False)
     locked = s.raw("locked_deg", required=False, default={})
     if not isinstance(locked, dict) or not all(
-        isinstance(v, int | float) and not isinstance(v, bool) for v in locked.values()
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and JOINT_DEG.holds(v)
+        for v in locked.values()
     ):
-        raise s.err("locked_deg", "expected a mapping joint name → angle in degrees")
-    home = s.vector("home_deg", None)
-    vel = s.vector("velocity_limits_deg_s", None, required=False, positive=True)
-    acc = s.vector("acceleration_limits_deg_s2", None, required=False, positive=True)
-    jerk = s.vector("jerk_limits_deg_s3", None, required=False, positive=True)
+        raise s.err("locked_deg", f"expected a mapping joint name → angle in degrees {JOINT_DEG.text()}")
+    home = s.vector("home_deg", None, JOINT_DEG)
+    vel = s.vector("velocity_limits_deg_s", None, VELOCITY_DEG_S, required=False)
+    acc = s.vector("acceleration_limits_deg_s2", None, ACCELERATION_DEG_S2, required=False)
+    jerk = s.vector("jerk_limits_deg_s3", None, JERK_DEG_S3, required=False)
     return RobotSpec(
         urdf=urdf,
         package_dirs=package_dirs,
@@ -425,20 +638,20 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
     s.allow(*common, *extra)
     params: dict[str, float] = {}
     if ttype == "torus":
-        R = s.number("R_mm", lo=0, lo_open=True)
-        r = s.number("r_mm", lo=0, lo_open=True)
+        R = s.number("R_mm", TOOL_RADIUS_MM)
+        r = s.number("r_mm", TOOL_RADIUS_MM)
         if r >= R:
             raise s.err("r_mm", f"a torus needs r < R (got r = {r:g} mm, R = {R:g} mm)")
         params = {"R": R * 1e-3, "r": r * 1e-3}
     elif ttype == "cylinder":
         params = {
-            "r": s.number("r_mm", lo=0, lo_open=True) * 1e-3,
-            "L": s.number("length_mm", lo=0, lo_open=True) * 1e-3,
+            "r": s.number("r_mm", TOOL_RADIUS_MM) * 1e-3,
+            "L": s.number("length_mm", TOOL_LENGTH_MM) * 1e-3,
         }
     else:
         params = {
-            "radius": s.number("radius_mm", required=False, default=30.0, lo=0, lo_open=True) * 1e-3,
-            "length": s.number("length_mm", required=False, default=80.0, lo=0, lo_open=True) * 1e-3,
+            "radius": s.number("radius_mm", TOOL_RADIUS_MM, required=False, default=30.0) * 1e-3,
+            "length": s.number("length_mm", TOOL_LENGTH_MM, required=False, default=80.0) * 1e-3,
         }
     ranges: dict[str, tuple[float, float]] = {}
     jd = s.section("joints_deg", required=ttype in ("torus", "cylinder"))
@@ -450,18 +663,18 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
         jd = jd or _Section({}, s.file, s.key("joints_deg"))
         jd.allow(*([names[0], "gamma"] if ttype == "torus" else [names[0]]))
         if ttype == "axisymmetric":
-            ranges["theta"] = jd.range_pair("theta", jd.raw("theta", False, [-180.0, 180.0]), np.pi / 180)
+            ranges["theta"] = jd.range_pair("theta", jd.raw("theta", False, [-180.0, 180.0]), _DEG, JOINT_DEG)
         else:
-            ranges["phi"] = jd.range_pair("phi", jd.raw("phi"), np.pi / 180)
+            ranges["phi"] = jd.range_pair("phi", jd.raw("phi"), _DEG, JOINT_DEG)
         if ttype == "torus":
-            ranges["gamma"] = jd.range_pair("gamma", jd.raw("gamma"), np.pi / 180)
+            ranges["gamma"] = jd.range_pair("gamma", jd.raw("gamma"), _DEG, JOINT_DEG)
             if ranges["gamma"][0] <= -np.pi / 2 or ranges["gamma"][1] >= np.pi / 2:
                 raise jd.err("gamma", "expected a range inside (-90, 90) degrees")
     if ttype == "cylinder":
         half = params["L"] / 2
         ranges["s"] = (-half, half)
     if ttype == "axisymmetric" and s.has("standoff_mm"):
-        lo, hi = s.range_pair("standoff_mm", s.raw("standoff_mm"), 1e-3)
+        lo, hi = s.range_pair("standoff_mm", s.raw("standoff_mm"), 1e-3, STANDOFF_MM)
         if lo < 0:
             raise s.err("standoff_mm", "expected a stand-off range of non-negative distances")
         ranges["d"] = (lo, hi)
@@ -471,7 +684,7 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
         raise s.err("pose", "the robot holds the workpiece: the tool needs its 'pose' in the world")
     if holds == "tool" and mount is None:
         raise s.err("mount", "the robot holds the tool: the tool needs its 'mount' in the flange frame")
-    tilt_tol = s.number("tilt_tolerance_deg", required=False, default=0.0, lo=0.0, hi=45.0)
+    tilt_tol = s.number("tilt_tolerance_deg", TILT_TOLERANCE_DEG, required=False, default=0.0)
     return ToolSpec(
         name=name,
         type=ttype,
@@ -479,8 +692,8 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
         joint_ranges=ranges,
         pose=pose if holds == "workpiece" else None,
         mount=mount if holds == "tool" else None,
-        feed_angle=np.radians(s.number("feed_angle_deg", required=False, default=0.0)),
-        tilt=np.radians(s.number("tilt_deg", required=False, default=0.0, lo=-89.0, hi=89.0)),
+        feed_angle=np.radians(s.number("feed_angle_deg", FEED_ANGLE_DEG, required=False, default=0.0)),
+        tilt=np.radians(s.number("tilt_deg", TILT_DEG, required=False, default=0.0)),
         tilt_tolerance=float(np.radians(tilt_tol)),
         mesh=_mesh(s, _units(s)),
         virtual_inertia=_virtual_inertia(s, names),
@@ -490,11 +703,11 @@ def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
 def _virtual_inertia(s: _Section, names: tuple[str, ...]) -> float | dict[str, float]:
     """``virtual_inertia``: one positive number for every virtual joint, or a mapping joint → number."""
     if not isinstance(s.raw("virtual_inertia", required=False), dict):
-        return s.number("virtual_inertia", required=False, default=1e-3, lo=0.0, lo_open=True)
+        return s.number("virtual_inertia", VIRTUAL_INERTIA, required=False, default=1e-3)
     vi = s.section("virtual_inertia")
     assert vi is not None
     vi.allow(*names)
-    return {j: vi.number(j, lo=0.0, lo_open=True) for j in names if vi.has(j)}
+    return {j: vi.number(j, VIRTUAL_INERTIA) for j in names if vi.has(j)}
 
 
 def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
@@ -508,7 +721,7 @@ def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
         s.allow("name", "box_mm", "cylinder_mm", "sphere_mm", "mesh", "mesh_units", "pose")
         name = s.string("name")
         if name in seen:
-            raise s.err("name", f"duplicate obstacle name {name!r}")
+            raise s.err("name", f"duplicate obstacle name {_short(name)}")
         seen.add(name)
         kinds = [k for k in ("box_mm", "cylinder_mm", "sphere_mm", "mesh") if s.has(k)]
         if len(kinds) != 1:
@@ -516,11 +729,11 @@ def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
         pose = s.pose("pose")
         k = kinds[0]
         if k == "box_mm":
-            out.append(ObstacleSpec(name, "box", pose, size=s.vector(k, 3, positive=True) * 1e-3))
+            out.append(ObstacleSpec(name, "box", pose, size=s.vector(k, 3, OBSTACLE_SIZE_MM) * 1e-3))
         elif k == "cylinder_mm":
-            out.append(ObstacleSpec(name, "cylinder", pose, size=s.vector(k, 2, positive=True) * 1e-3))
+            out.append(ObstacleSpec(name, "cylinder", pose, size=s.vector(k, 2, OBSTACLE_SIZE_MM) * 1e-3))
         elif k == "sphere_mm":
-            out.append(ObstacleSpec(name, "sphere", pose, size=s.vector(k, 1, positive=True) * 1e-3))
+            out.append(ObstacleSpec(name, "sphere", pose, size=s.vector(k, 1, OBSTACLE_SIZE_MM) * 1e-3))
         else:
             out.append(ObstacleSpec(name, "mesh", pose, mesh=_mesh(s, _units(s))))
     return out
@@ -530,11 +743,11 @@ def _process(s: _Section, tools: dict[str, ToolSpec]) -> ProcessSpec:
     s.allow("tool", "feed_speed_mm_s", "approach_mm")
     tool = s.string("tool")
     if tool not in tools:
-        raise s.err("tool", f"unknown tool {tool!r}; the cell's tools are {sorted(tools)}")
+        raise s.err("tool", f"unknown tool {_short(tool)}; the cell's tools are {sorted(tools)}")
     return ProcessSpec(
         tool,
-        s.number("feed_speed_mm_s", lo=0, lo_open=True) * 1e-3,
-        s.number("approach_mm", required=False, default=50.0, lo=0.0, hi=500.0) * 1e-3,
+        s.number("feed_speed_mm_s", FEED_SPEED_MM_S) * 1e-3,
+        s.number("approach_mm", APPROACH_MM, required=False, default=50.0) * 1e-3,
     )
 
 
@@ -554,29 +767,24 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     w = s.section("weights", required=False)
     if w is not None:
         w.allow(*OBJECTIVES)
-        o.weights = {k: w.number(k, lo=0.0) for k in w.data}
-    o.joint_limit_margin = np.radians(s.number("joint_limit_margin_deg", False, 10.0, lo=0, lo_open=True))
-    o.clearance_min = s.number("clearance_min_mm", False, 5.0, lo=0.0) * 1e-3
-    o.clearance_influence = s.number("clearance_influence_mm", False, 60.0, lo=0, lo_open=True) * 1e-3
+        o.weights = {k: w.number(k, WEIGHT) for k in w.data}
+    for st in OPTIMIZE_SETTINGS:
+        if st.integer:
+            setattr(o, st.attr, s.integer(st.key, st.bound, False, st.default))
+        else:
+            setattr(o, st.attr, s.number(st.key, st.bound, False, st.default) * st.scale)
     if o.clearance_influence <= o.clearance_min:
         raise s.err("clearance_influence_mm", "expected an influence distance larger than clearance_min_mm")
-    o.manipulability_min = s.number("manipulability_min", False, 0.01, lo=0.0)
     sg = s.section("singularity", required=False)
     if sg is not None:
         sg.allow("wrist_only")
         o.singularity_wrist_only = sg.boolean("wrist_only", False)
-    o.max_joint_step = np.radians(s.number("max_joint_step_deg", False, 5.0, lo=0, lo_open=True))
     tol = s.section("tolerance", required=False)
     if tol is not None:
-        tol.allow("position_mm", "orientation_deg")
-        o.tol_position = tol.number("position_mm", False, 0.1, lo=0, lo_open=True) * 1e-3
-        o.tol_orientation = np.radians(tol.number("orientation_deg", False, 0.1, lo=0, lo_open=True))
-    o.step = s.number("step_mm", False, 2.0, lo=0, lo_open=True) * 1e-3
-    o.gain = s.number("gain", False, 1.0, lo=0, lo_open=True, hi=1.0)
-    o.null_gain = s.number("null_gain", False, 1.0, lo=0.0)
+        tol.allow(*(st.key for st in TOLERANCE_SETTINGS))
+        for st in TOLERANCE_SETTINGS:
+            setattr(o, st.attr, tol.number(st.key, st.bound, False, st.default) * st.scale)
     o.correction_null_steps = s.string("correction_null_steps", False, "all", choices=("all", "sub_steps"))
-    o.max_iterations = s.integer("max_iterations", False, 60, lo=1)
-    o.seeds = s.integer("seeds", False, 1, lo=1)
     ac = s.raw("allowed_contacts", required=False, default=[])
     if not isinstance(ac, list) or not all(
         isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in ac
@@ -591,12 +799,12 @@ def _output(s: _Section | None) -> OutputSpec:
     if s is None:
         return o
     s.allow("rate_hz", "formats", "rapid_max_lines", "krl_max_lines")
-    o.rate_hz = s.number("rate_hz", False, 250.0, lo=1.0, hi=10000.0)
+    o.rate_hz = s.number("rate_hz", RATE_HZ, False, 250.0)
     fm = s.string_list("formats", required=False)
     if fm is not None:
         if not fm:
             raise s.err("formats", f"expected at least one format ({FORMATS_HINT})")
         o.formats = fm
-    o.rapid_max_lines = s.integer("rapid_max_lines", False, 5000, lo=50)
-    o.krl_max_lines = s.integer("krl_max_lines", False, 1400, lo=50)
+    o.rapid_max_lines = s.integer("rapid_max_lines", MAX_LINES, False, 5000)
+    o.krl_max_lines = s.integer("krl_max_lines", MAX_LINES, False, 1400)
     return o
