@@ -15,6 +15,7 @@ outward unit normal, t the feed direction, optional feed ``speed`` (mm/s) and
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,10 +23,33 @@ import numpy as np
 
 from .errors import InputError
 from .fileio import atomic_write_text
+from .limits import (
+    FEED_SPEED_MM_S,
+    MAX_PATH_BYTES,
+    MAX_WAYPOINTS,
+    MIN_WAYPOINT_SPACING_MM,
+    POSITION_MM,
+)
 
 MAGIC = "trajgen-path 1"
 REQUIRED = ["x", "y", "z", "nx", "ny", "nz", "tx", "ty", "tz"]
 OPTIONAL = ["speed", "tilt_tol_deg"]
+# a CSV number: digits with an optional point and exponent (no underscores, no hex, no spaces inside)
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NONFINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+
+
+def _clip(line: str, n: int = 80) -> str:
+    """A line for a message, cut to ``n`` characters (a rejected line is never quoted whole)."""
+    return line if len(line) <= n else line[: n - 1] + "…"
+
+
+def _value(text: str) -> float:
+    """One CSV number with a strict syntax (``float`` alone would accept ``1_0`` as 10)."""
+    t = text.strip()
+    if _NUMBER.fullmatch(t) or _NONFINITE.fullmatch(t):
+        return float(t)
+    raise ValueError(t)
 
 
 @dataclass
@@ -59,9 +83,19 @@ def read_path(file: str | Path) -> PathData:
     if not file.is_file():
         raise InputError("path file not found", file)
     try:
-        text = file.read_text(encoding="utf-8")
+        size = file.stat().st_size
+        if size > MAX_PATH_BYTES:
+            raise InputError(
+                f"file too large ({size} bytes); a path file may have at most {MAX_PATH_BYTES} bytes "
+                f"({MAX_WAYPOINTS} waypoints)", file
+            )
+        with file.open("rb") as fh:
+            raw = fh.read(MAX_PATH_BYTES + 1)
+        if len(raw) > MAX_PATH_BYTES:
+            raise InputError(f"file too large; a path file may have at most {MAX_PATH_BYTES} bytes", file)
+        text = raw.decode("utf-8-sig")  # a leading byte-order mark (spreadsheet export) is accepted
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read path file: {exc}", file) from exc
+        raise InputError(f"cannot read path file: {_clip(str(exc))}", file) from None
     header: dict[str, str] = {}
     columns: list[str] | None = None
     rows: list[list[float]] = []
@@ -90,7 +124,7 @@ def read_path(file: str | Path) -> PathData:
             if missing or unknown or len(set(columns)) != len(columns):
                 raise InputError(
                     "expected the column header "
-                    f"'{','.join(REQUIRED)}[,speed][,tilt_tol_deg]'; got '{line}'",
+                    f"'{','.join(REQUIRED)}[,speed][,tilt_tol_deg]'; got '{_clip(line)}'",
                     file,
                     line=lineno,
                 )
@@ -103,12 +137,20 @@ def read_path(file: str | Path) -> PathData:
                 line=lineno,
             )
         try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            raise InputError(f"expected numbers, got '{line}'", file, line=lineno) from None
+            vals = [_value(c) for c in cells]
+        except ValueError as exc:
+            raise InputError(
+                f"expected numbers (digits, optional point and exponent), got '{_clip(str(exc), 40)}'",
+                file, line=lineno,
+            ) from None
         bad = [columns[i] for i, v in enumerate(vals) if not math.isfinite(v)]
         if bad:
             raise InputError(f"non-finite value in column(s) {bad}", file, line=lineno)
+        xyz = [vals[columns.index(c)] for c in ("x", "y", "z")]
+        if not all(POSITION_MM.holds(v) for v in xyz):
+            raise InputError(f"expected x, y, z {POSITION_MM.text()}, got {_clip(line)}", file, line=lineno)
+        if len(rows) >= MAX_WAYPOINTS:
+            raise InputError(f"more than {MAX_WAYPOINTS} waypoints; split the path", file, line=lineno)
         rows.append(vals)
         row_lines.append(lineno)
     if not saw_magic:
@@ -146,15 +188,22 @@ def read_path(file: str | Path) -> PathData:
     T = T - dots[:, None] * N
     T = T / np.linalg.norm(T, axis=1)[:, None]
     seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    for i, d in enumerate(seg):
-        if d < 1e-6:
-            raise InputError(
-                f"repeated point (same as line {row_lines[i]})", file, line=row_lines[i + 1]
-            )
+    close = np.flatnonzero(seg < MIN_WAYPOINT_SPACING_MM)
+    if close.size:
+        i = int(close[0])
+        raise InputError(
+            f"repeated point: {seg[i]:.3g} mm from the previous one (line {row_lines[i]}); "
+            f"consecutive waypoints must be at least {MIN_WAYPOINT_SPACING_MM:g} mm apart",
+            file, line=row_lines[i + 1],
+        )
     speed = a[:, col["speed"]] if "speed" in col else None
-    if speed is not None and np.any(speed <= 0):
-        i = int(np.argmax(speed <= 0))
-        raise InputError("speed must be > 0 mm/s", file, line=row_lines[i])
+    if speed is not None:
+        bad = np.flatnonzero((speed < FEED_SPEED_MM_S.lo) | (speed > FEED_SPEED_MM_S.hi))
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(
+                f"speed must be {FEED_SPEED_MM_S.text()}, got {speed[i]:g}", file, line=row_lines[i]
+            )
     tilt = a[:, col["tilt_tol_deg"]] if "tilt_tol_deg" in col else None
     if tilt is not None and (np.any(tilt < 0) or np.any(tilt >= 90)):
         i = int(np.argmax((tilt < 0) | (tilt >= 90)))
