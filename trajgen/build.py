@@ -19,6 +19,7 @@ from .errors import InputError
 from .fileio import sha256_file
 from .geometry import frame_from_normal_tangent
 from .integrator import IntegratorSettings, NullSpaceIntegrator
+from .limits import MAX_PROGRAM_SAMPLES, MAX_SUB_STEPS
 from .objectives.clearance import ClearanceObjective
 from .objectives.joint_limits import JointLimitObjective
 from .objectives.singularity import SingularityObjective
@@ -166,6 +167,8 @@ def build_setup(req) -> Setup:
         relax_rows=(3, 4) if tilt_tol > 0 else (),
         relax_tolerance=tilt_tol,
     )
+    poses = path_poses(path)
+    check_derived_sizes(cell, path, req.path, robot, poses, settings)
     hv = np.array([spec.inertia_of(j) for j in tool.joint_names])
     integrator = NullSpaceIntegrator(task, objectives, monitors, hv, settings)
     integrator.on_target = target.set
@@ -187,7 +190,7 @@ def build_setup(req) -> Setup:
         tool=tool,
         task=task,
         integrator=integrator,
-        poses=path_poses(path),
+        poses=poses,
         s_mm=s_mm,
         feed_speed=feed,
         qv_seeds=seeds,
@@ -196,6 +199,57 @@ def build_setup(req) -> Setup:
         scene=scene,
         extra_inputs=extra_inputs,
     )
+
+
+def check_derived_sizes(
+    cell: Cell, path: PathData, path_file, robot: Robot, poses: list[pin.SE3], settings: IntegratorSettings
+) -> None:
+    """Refuse, before any work, a job whose derived sizes would not fit (docs/limits.md).
+
+    The integrator's sub-steps (arc length / ``optimize.step_mm``, rotation / 2°, per waypoint as
+    the integrator counts them), the process program's samples (its shortest duration, at the feed
+    speed everywhere, × ``output.rate_hz``) and the approach/retract moves' samples (their longest
+    duration over the joints' full ranges at the velocity, acceleration and jerk limits).
+    """
+    if len(poses) > 1:
+        t = np.array([p.translation for p in poses])
+        dp = np.linalg.norm(np.diff(t, axis=0), axis=1)
+        rot = np.array([p.rotation for p in poses])
+        rel = np.einsum("kji,kjl->kil", rot[:-1], rot[1:])  # R_{i-1}^T R_i
+        ang = np.arccos(np.clip((np.einsum("kii->k", rel) - 1.0) / 2.0, -1.0, 1.0))
+        k = np.maximum(1, np.maximum(np.ceil(dp / settings.step), np.ceil(ang / settings.step_angle)))
+        total = float(k.sum())
+        if total > MAX_SUB_STEPS:
+            raise InputError(
+                f"the path needs {total:.3g} integrator sub-steps at step_mm = {settings.step * 1e3:g} "
+                f"(at most {MAX_SUB_STEPS}); raise optimize.step_mm or split the path",
+                cell.file, "optimize.step_mm",
+            )
+    rate = cell.output.rate_hz
+    seg = np.diff(path.arc_length_mm())
+    if path.speed is None:
+        duration = float(seg.sum()) / (cell.process.feed_speed * 1e3)
+        where: tuple = (cell.file, "process.feed_speed_mm_s")
+    else:
+        duration = float(np.sum(seg / np.maximum(path.speed[:-1], path.speed[1:])))
+        where = (path_file, "speed")
+    if duration * rate > MAX_PROGRAM_SAMPLES:
+        raise InputError(
+            f"the process alone would take {duration:.3g} s at the feed speed, {duration * rate:.3g} samples "
+            f"at {rate:g} Hz (at most {MAX_PROGRAM_SAMPLES}); raise the feed speed, lower output.rate_hz "
+            "or split the path",
+            *where,
+        )
+    jerk = robot.jerk if robot.jerk is not None else 10.0 * robot.acceleration
+    span = np.minimum(robot.upper - robot.lower, 4 * math.pi)
+    leg = float(np.max(span / robot.velocity + robot.velocity / robot.acceleration + robot.acceleration / jerk))
+    legs = 6  # approach and retract, up to three legs each (job._assemble)
+    if legs * leg * rate > MAX_PROGRAM_SAMPLES:
+        raise InputError(
+            f"an approach or retract move could take {leg:.3g} s per leg, {legs * leg * rate:.3g} samples at "
+            f"{rate:g} Hz (at most {MAX_PROGRAM_SAMPLES}); raise the velocity/acceleration/jerk limits",
+            cell.file, "robot.velocity_limits_deg_s",
+        )
 
 
 class _TargetHolder:
@@ -230,13 +284,51 @@ def build_scene(cell: Cell, spec: ToolSpec, tool: VirtualMechanism, robot: Robot
         if cell.robot_holds == "workpiece":
             attached.append(AttachedBody("workpiece", wp_mesh, wp.mount, process=True, file=wp.mesh.file))
         else:
+            wp_mesh = _closed(wp_mesh, wp.mesh.file)  # held or fixed, the shoe needs an inside
             fixed.append(FixedBody("workpiece", wp_mesh, wp.pose, process=True, file=wp.mesh.file))
     if not attached and not fixed and not cell.obstacles:
         return None
     allowed = {frozenset(p) for p in opt.allowed_contacts}
+    _check_contact_names(cell, opt.allowed_contacts, robot, fixed, attached)
     return CollisionScene.build(
         robot, cell.obstacles, attached, fixed, allowed, opt.clearance_influence, source=cell.file
     )
+
+
+def _closed(mesh, file: Path):
+    """The workpiece mesh closed (small holes filled, as the scene does for held bodies), or an
+    InputError naming it: a penetration of an open surface has no inside."""
+    import trimesh
+
+    if mesh.is_watertight:
+        return mesh
+    mesh = mesh.copy()
+    trimesh.repair.fill_holes(mesh)
+    if not mesh.is_watertight:
+        raise InputError(
+            "the workpiece mesh is not closed (watertight) even after filling small holes; expected a "
+            "closed surface for collision checking", file, "workpiece.mesh",
+        )
+    return mesh
+
+
+def _check_contact_names(cell: Cell, pairs, robot: Robot, fixed, attached) -> None:
+    """``optimize.allowed_contacts`` may only name bodies of the cell: links with collision
+    geometry, ``workpiece``, the tools and the obstacles."""
+    import re
+
+    names = {re.sub(r"_\d+$", "", go.name) for go in robot.collision_model.geometryObjects}
+    names |= {"workpiece", *cell.tools, *(o.name for o in cell.obstacles)}
+    names |= {b.name for b in (*fixed, *attached)}
+    for i, pair in enumerate(pairs):
+        unknown = [n for n in pair if n not in names]
+        if unknown:
+            known = sorted(names)
+            shown = ", ".join(known[:40]) + (", …" if len(known) > 40 else "")
+            raise InputError(
+                f"pair {i + 1} names {unknown[0][:60]!r}, which is not a body of the cell; the bodies are: {shown}",
+                cell.file, "optimize.allowed_contacts",
+            )
 
 
 def _robot_seeds(robot: Robot) -> list[np.ndarray]:

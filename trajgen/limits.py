@@ -53,4 +53,4 @@ MAX_PATH_BYTES = 64 << 20  # 64 MiB: a path file of MAX_WAYPOINTS rows is about 
 MAX_WAYPOINTS = 200_000  # rows of a path file
 MIN_WAYPOINT_SPACING_MM = 1e-3  # closer than this to the previous point: a repeated point
 MAX_SUB_STEPS = 2_000_000  # the integrator's target steps over the whole path (arc length / step_mm)
-MAX_PROGRAM_SAMPLES = 1_000_000  # samples of one timed stretch (duration × rate_hz): 66 min at 250 Hz
+MAX_PROGRAM_SAMPLES = 500_000  # samples of one job's process stretch (duration × rate_hz): 33 min at 250 Hz

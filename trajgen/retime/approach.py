@@ -26,7 +26,8 @@ from ruckig import (
     Trajectory,
 )
 
-from ..errors import InputError, TrajgenError
+from ..errors import InputError, NotConvergedError, TrajgenError
+from ..limits import MAX_PROGRAM_SAMPLES
 
 #: Default jerk limit when none is given: j_max = DEFAULT_JERK_PER_S · a_max (1/s), i.e. the
 #: acceleration ramps from 0 to a_max in 0.1 s.
@@ -116,6 +117,13 @@ def jerk_limited_move(
     if not np.isfinite(duration) or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
         raise MotionError(f"ruckig returned a duration {duration} s that is not a multiple of {dt} s")
 
+    if steps + 1 > MAX_PROGRAM_SAMPLES:  # build.py bounds the moves before any work: a safety net
+        where = f"a move of {duration:.3g} s, {steps + 1} samples (at most {MAX_PROGRAM_SAMPLES})"
+        raise NotConvergedError(
+            f"approach/retract: {where}",
+            [{"waypoint": 0, "kind": "timing", "value": float(steps + 1),
+              "threshold": float(MAX_PROGRAM_SAMPLES), "where": where}],
+        )
     t = np.arange(steps + 1) * dt
     q = np.empty((steps + 1, n))
     qd = np.empty((steps + 1, n))

@@ -18,6 +18,7 @@ violation the limits are scaled down (and the grid refined) and TOPP-RA is run a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,9 @@ import toppra.constraint as constraint
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import NotConvergedError
+from ..limits import MAX_PROGRAM_SAMPLES
+
+_CHUNK = 200_000  # grid points evaluated at once when locating the waypoints in time
 
 toppra.setup_logging("WARNING")
 
@@ -155,7 +159,14 @@ def retime_process(
             grid_n *= 2
             continue
         duration = float(traj.duration)
-        m = int(np.ceil(duration * rate_hz - 1e-9)) + 1
+        m = int(np.ceil(duration * rate_hz - 1e-9)) + 1 if math.isfinite(duration) else MAX_PROGRAM_SAMPLES + 1
+        if m > MAX_PROGRAM_SAMPLES:  # slower than the feed speed allows (build.py checked that bound)
+            where = f"the process would take {duration:.3g} s, {m:.3g} samples (at most {MAX_PROGRAM_SAMPLES})"
+            raise NotConvergedError(
+                f"retiming: {where}",
+                [{"waypoint": 0, "kind": "timing", "value": float(m), "threshold": float(MAX_PROGRAM_SAMPLES),
+                  "where": where}],
+            )
         t = np.arange(m) / rate_hz
         te = np.minimum(t, duration)
         X = traj(te)
@@ -178,7 +189,9 @@ def retime_process(
         sd = Xd[:, n]
         # time at which each waypoint's s is reached: invert the monotone s(t) on a fine grid
         tf = np.linspace(0.0, duration, max(10 * m, 2000))
-        sf = np.maximum.accumulate(traj(tf)[:, n])
+        # evaluated in chunks (the same points): the whole grid at once would hold 10 m × (n + 1) values
+        sf = np.concatenate([traj(tf[i : i + _CHUNK])[:, n] for i in range(0, len(tf), _CHUNK)])
+        sf = np.maximum.accumulate(sf)
         wp_t = np.interp(s_wp, sf, tf)
         wp_t[0], wp_t[-1] = 0.0, duration
         cap = np.interp(s, s_wp, feed)
