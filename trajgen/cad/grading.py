@@ -166,6 +166,9 @@ def grade_path(
     normals map by J⁻ᵀ n, tangents by J t (both renormalised). The header's basis, ``size``
     and ``graded_from`` are updated.
     """
+    if path.header.get("path_frame", "").startswith("input"):
+        raise InputError("the path is in its mesh's own frame (path_frame: input); grading works in the "
+                         "aligned last frame: grade a path derived without --frame input", file, key="path_frame")
     basis = basis or GradingBasis.from_header(path.header, file)
     sL, sW = _ratios(basis, from_size, to_size, system)
     q, J = _map(basis, sL, sW, path.points)

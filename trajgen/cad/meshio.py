@@ -186,6 +186,12 @@ def load_shoe_mesh(
             "(the outward normals, the sole boundary and collision checks need it)",
             file,
         )
+    bodies = int(mesh.body_count)
+    if bodies > 1:
+        raise InputError(
+            f"the mesh has {bodies} separate bodies; expected one last or shoe (split the file, one job per shoe)",
+            file,
+        )
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
         repairs.append("winding made consistent")
@@ -273,6 +279,7 @@ def load_shoe_mesh(
             f"{FLAT_BOTTOM_MIN:.0%} of the footprint {footprint:.0f} mm² after alignment ({method}); give up/forward",
             file,
         )
+    check_shoe_shape(mesh, file, method)
     info = {
         "file": str(file),
         "units": "m" if scale == 1000.0 else "mm",
@@ -284,6 +291,54 @@ def load_shoe_mesh(
         "faces": len(mesh.faces),
     }
     return mesh, info
+
+
+# Proportions of a last or shoe in the last frame (L = x, W = y, H = z extent). Measured on the
+# parametric lasts and samples: W/L 0.36, H/L 0.43-0.64, width at 3 % of the length 0.44 W and
+# at 97 % 0.28-0.47 W, the rear fifth 2.0-3.5 times as tall as the front fifth.
+SHAPE_LIMITS = {"width": (0.2, 0.6), "height": (0.2, 1.2), "end_width_max": 0.8, "heel_over_toe_min": 1.3}
+
+
+def check_shoe_shape(mesh: trimesh.Trimesh, file: Path | str | None = None, method: str = "") -> None:
+    """Refuse a mesh (already in the last frame) that is not shaped like one last or shoe.
+
+    The checks (:data:`SHAPE_LIMITS`): width/length and height/length in range; the plan view
+    narrows at both ends (the section at 3 % and at 97 % of the length is at most 0.8 of the
+    width wide: a box or a cylinder is as wide there as anywhere); the heel end is taller than
+    the toe end (the up-extent of the rear fifth is at least 1.3 times the front fifth's).
+    """
+    L, W, H = (float(v) for v in mesh.extents)
+    lim = SHAPE_LIMITS
+    via = " after alignment" if method else ""
+    for name, val in (("width", W / L), ("height", H / L)):
+        lo, hi = lim[name]
+        if not lo <= val <= hi:
+            raise InputError(
+                f"not a last or shoe: its {name} is {val:.2f} of its length {L:.0f} mm{via}, expected "
+                f"{lo:g}-{hi:g} (proportions)",
+                file,
+            )
+    for u, end in ((0.03, "heel"), (0.97, "toe")):
+        x = float(mesh.bounds[0, 0] + u * L)
+        sec = mesh.section(plane_origin=[x, 0.0, 0.0], plane_normal=[1.0, 0.0, 0.0])
+        w = float(np.ptp(np.vstack(sec.discrete)[:, 1])) if sec is not None else 0.0
+        if w > lim["end_width_max"] * W:
+            raise InputError(
+                f"not a last or shoe: no {end} (at {u:.0%} of the length it is {w:.0f} mm wide, "
+                f"{w / W:.0%} of its width {W:.0f} mm{via}; a last narrows to its heel and toe)",
+                file,
+            )
+    v = mesh.vertices
+    s = v[:, 0]
+    lo, hi = s.min(), s.max()
+    rear = np.ptp(v[s <= lo + 0.2 * (hi - lo), 2])
+    front = np.ptp(v[s >= hi - 0.2 * (hi - lo), 2])
+    if rear < lim["heel_over_toe_min"] * front:
+        raise InputError(
+            f"not a last or shoe: its heel end is {rear:.0f} mm tall and its toe end {front:.0f} mm{via}; "
+            f"expected the heel at least {lim['heel_over_toe_min']:g} times as tall as the toe",
+            file,
+        )
 
 
 def transform_header(info: dict) -> dict[str, str]:

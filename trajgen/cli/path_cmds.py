@@ -13,14 +13,32 @@ import trimesh
 
 from ..cad.grading import GradingBasis, grade_mesh, grade_path, grading_basis
 from ..cad.meshio import AXES, load_shoe_mesh, transform_header
+from ..cad.quality import gate_derived, to_input_frame
 from ..cad.raster import REGIONS, raster_path
 from ..cad.roughing import roughing_path
 from ..errors import InputError
 from ..fileio import atomic_write_bytes, sha256_file
-from ..pathfile import read_path, write_path
+from ..pathfile import PathData, read_path, write_path
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
 _AXIS = click.Choice(sorted(AXES))
+
+
+def _frame_options(f):
+    f = click.option(
+        "--frame",
+        type=click.Choice(["last", "input"]),
+        default="last",
+        show_default=True,
+        help="Frame of the written path: the aligned last frame (header mesh_transform), or the mesh file's own.",
+    )(f)
+    f = click.option(
+        "--mesh-out",
+        type=click.Path(path_type=Path),
+        default=None,
+        help="Also write the aligned mesh (STL, mm, last frame) that the path belongs to.",
+    )(f)
+    return f
 
 
 def _mesh_options(f):
@@ -38,11 +56,36 @@ def _mesh_options(f):
     return f
 
 
-def _load(mesh: Path, units: str, up: str | None, forward: str | None) -> tuple[trimesh.Trimesh, dict[str, str]]:
+def _load(mesh: Path, units: str, up: str | None, forward: str | None) -> tuple[trimesh.Trimesh, dict]:
     m, info = load_shoe_mesh(mesh, units=units, up=up, forward=forward)
+    return m, info
+
+
+def _not_an_input(out: Path, inputs: list[Path], key: str) -> None:
+    for f in inputs:
+        if out.exists() and f.exists() and out.resolve() == f.resolve():
+            raise InputError(f"{key} names the input file {f}; write to another file", out, key=key)
+
+
+def _write_derived(
+    p: PathData, m: trimesh.Trimesh, info: dict, kind: str, mesh: Path, out: Path, frame: str, mesh_out: Path | None
+) -> PathData:
+    """Gate the derived path (exit 2 when out of bounds), then write it (and the aligned mesh)."""
     hdr = transform_header(info)
     hdr["source_mesh_sha256"] = sha256_file(mesh)
-    return m, hdr
+    hdr.update(gate_derived(p, m, kind, str(mesh)))
+    if mesh_out is not None:
+        if mesh_out.suffix.lower() != ".stl":
+            raise InputError(f"the aligned mesh is written as STL; expected --mesh-out *.stl, got '{mesh_out.name}'",
+                             mesh_out, key="--mesh-out")
+        atomic_write_bytes(mesh_out, trimesh.exchange.stl.export_stl(m))
+        hdr["aligned_mesh"] = f"{mesh_out.name} (the mesh in the last frame, mm: the workpiece.mesh for this path)"
+    if frame == "input":
+        p.header.update(hdr)
+        p = to_input_frame(p, info["transform"], mesh.name)
+        hdr = {}
+    write_path(out, p, hdr)
+    return p
 
 
 @click.group("path")
@@ -66,6 +109,7 @@ def path() -> None:
     help="Insert points where the contact frame turns by more than this between neighbours (deg; default: off).",
 )
 @_mesh_options
+@_frame_options
 def roughing_cmd(
     mesh: Path,
     out: Path,
@@ -77,9 +121,14 @@ def roughing_cmd(
     units: str,
     up: str | None,
     forward: str | None,
+    mesh_out: Path | None = None,
+    frame: str = "last",
 ) -> None:
     """Closed roughing loop at --margin-mm above the sole's feather edge of MESH."""
-    m, hdr = _load(mesh, units, up, forward)
+    _not_an_input(out, [mesh], "--out")
+    if mesh_out is not None:
+        _not_an_input(mesh_out, [mesh], "--mesh-out")
+    m, info = _load(mesh, units, up, forward)
     p = roughing_path(
         m,
         margin_mm=margin_mm,
@@ -89,7 +138,7 @@ def roughing_cmd(
         file=str(mesh),
         max_turn_deg=max_turn_deg,
     )
-    write_path(out, p, hdr)
+    p = _write_derived(p, m, info, "roughing", mesh, out, frame, mesh_out)
     msg = f"wrote {out}: {len(p)} waypoints, perimeter {p.header['perimeter_mm']} mm"
     if max_turn_deg is not None:
         msg += (
@@ -117,6 +166,7 @@ def roughing_cmd(
     show_default=True,
     help="Feed direction: the travel (brush, spray) or the first pass's sense on every pass (roller, wheel).",
 )
+@_frame_options
 def raster_cmd(
     mesh: Path,
     out: Path,
@@ -129,11 +179,16 @@ def raster_cmd(
     up: str | None,
     forward: str | None,
     feed: str = "travel",
+    mesh_out: Path | None = None,
+    frame: str = "last",
 ) -> None:
     """Zig-zag raster over a region of the upper of MESH (polishing, cream, spray)."""
-    m, hdr = _load(mesh, units, up, forward)
+    _not_an_input(out, [mesh], "--out")
+    if mesh_out is not None:
+        _not_an_input(mesh_out, [mesh], "--mesh-out")
+    m, info = _load(mesh, units, up, forward)
     p = raster_path(m, region, spacing_mm, step_mm, tilt_tol_deg, speed, file=str(mesh), feed=feed)
-    write_path(out, p, hdr)
+    p = _write_derived(p, m, info, "raster", mesh, out, frame, mesh_out)
     click.echo(f"wrote {out}: {len(p)} waypoints, {p.header['passes']} passes")
 
 

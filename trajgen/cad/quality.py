@@ -1,0 +1,339 @@
+"""Path quality: how smoothly a path's contact frames turn, and whether it lies on its surface.
+
+Figures (lengths in mm, angles in degrees), for a path of m waypoints with arc length s
+(closed loops wrap: the pair last → first is a segment too):
+
+- ``turn_pair_max_deg`` / ``turn_pair_p95_deg``: rotation angle of F_iᵀ F_{i+1} between
+  neighbouring contact frames (F = [t, n × t ... ] of DESIGN.md §2, :func:`frame_turn_deg`).
+- ``turn_max_deg_per_mm``: the frame turn over a window of ``WINDOW_MM`` (5 mm) of arc, divided
+  by the arc covered: for each i, j is the first waypoint with s_j ≥ s_i + 5 mm and the figure
+  is angle(F_iᵀ F_j) / (s_j − s_i). A window (not neighbours) makes the figure independent of
+  the sampling: a densely refined corner turns as fast per mm as the even one. For a circle of
+  radius R whose normals point away from its centre: 180/(π R) deg/mm.
+- ``normal_turn_max_deg_per_mm``: the same for the normals alone (the part of the turn that
+  the tool's rotational symmetry cannot absorb).
+- ``curvature_max_per_mm``: curvature of the point line over the same window, the
+  circumscribed circle through p(s − 2.5), p(s), p(s + 2.5): κ = 2|a × b| / (|a| |b| |a + b|)
+  (exactly 1/R on a circle).
+- ``gap_max_mm`` and ``spacing_median_mm``: the longest and the median segment.
+- ``self_intersection``: two waypoints closer than half the median spacing although at least
+  ``max(10 · median, 5 mm)`` of arc apart (the path crosses or touches itself), or none.
+- ``coverage``: roughing loops only, with the mesh: the share of the outline that the loop
+  follows. The mesh's plan-view outline (its widest y on each side) is taken in 48 bins of
+  x over 2–98 % of the length; a side of a bin is covered when the loop has a point in the bin
+  on that side of the middle within ``COVERAGE_TOL_MM`` (20 mm) of the outline in y.
+- ``surface_distance_max_mm``: with the mesh, the largest distance of a waypoint from the
+  surface (closest point).
+
+:func:`check_quality` turns figures beyond the bounds of :data:`DERIVED_LIMITS` into an
+:class:`InputError` that names the reason and where (waypoints, s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from ..errors import InputError
+from ..pathfile import PathData
+from .surface import orthonormal_tangents
+
+WINDOW_MM = 5.0
+COVERAGE_TOL_MM = 20.0
+COVERAGE_BINS = 48
+
+# Bounds on derived paths (``trajgen path``). Measured on the bundled samples (docs/cad.md):
+# roughing loops turn by at most 3.84 deg/mm over 5 mm (the court last's pointed toe) and bend
+# to a radius of 8.6 mm; rasters' normals turn by at most 3.83 deg/mm. A raster's pass ends
+# turn its feed direction by up to 105 deg and its two families (``upper``) overlap, so only
+# its normals, gaps and distance are bounded.
+DERIVED_LIMITS = {
+    "roughing": {
+        "turn_max_deg_per_mm": 6.0,
+        "curvature_max_per_mm": 0.25,
+        "gap_ratio": 2.0,
+        "coverage_min": 0.95,
+        "surface_distance_max_mm": 0.1,
+    },
+    "raster": {
+        "normal_turn_max_deg_per_mm": 6.0,
+        "gap_ratio": 2.0,
+        "surface_distance_max_mm": 0.1,
+    },
+}
+
+
+@dataclass
+class Figure:
+    """One figure: its value and where it is worst (waypoint indices and their s, mm)."""
+
+    value: float
+    at: tuple[int, int] = (0, 0)
+    s: tuple[float, float] = (0.0, 0.0)
+
+    def where(self) -> str:
+        i, j = self.at
+        if i == j:
+            return f"waypoint {i} (s = {self.s[0]:.1f} mm)"
+        return f"waypoints {i}-{j} (s = {self.s[0]:.1f}-{self.s[1]:.1f} mm)"
+
+
+@dataclass
+class PathQuality:
+    waypoints: int
+    closed: bool
+    spacing_median_mm: float
+    gap: Figure
+    turn_pair: Figure
+    turn_pair_p95_deg: float
+    turn_per_mm: Figure
+    normal_turn_per_mm: Figure
+    curvature: Figure
+    self_intersection: Figure | None
+    coverage: float | None = None
+    surface_distance: Figure | None = None
+
+    def header(self) -> dict[str, str]:
+        """Path-header lines (``quality_*``), the figures rounded for humans."""
+        h = {
+            "quality_turn_max_deg_per_mm": f"{self.turn_per_mm.value:.3f} at {self.turn_per_mm.where()}",
+            "quality_normal_turn_max_deg_per_mm": f"{self.normal_turn_per_mm.value:.3f}",
+            "quality_turn_pair_max_deg": f"{self.turn_pair.value:.3f} (95th percentile {self.turn_pair_p95_deg:.3f})",
+            "quality_curvature_max_per_mm": f"{self.curvature.value:.4f} at {self.curvature.where()}",
+            "quality_gap_max_mm": f"{self.gap.value:.4f} (median spacing {self.spacing_median_mm:.4f})",
+            "quality_self_intersection": "none" if self.self_intersection is None
+            else f"{self.self_intersection.value:.3f} mm apart at {self.self_intersection.where()}",
+        }
+        if self.coverage is not None:
+            h["quality_coverage"] = f"{self.coverage:.3f}"
+        if self.surface_distance is not None:
+            h["quality_surface_distance_max_mm"] = f"{self.surface_distance.value:.2e}"
+        return h
+
+
+def frames(normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """Contact frames (m × 3 × 3, columns x = t ⊥ z, y = z × x, z = −n)."""
+    z = -np.asarray(normals, float)
+    z = z / np.linalg.norm(z, axis=1)[:, None]
+    x = orthonormal_tangents(np.asarray(tangents, float), z)
+    return np.stack([x, np.cross(z, x), z], axis=2)
+
+
+def _angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    tr = np.einsum("nij,nij->n", Ra, Rb)
+    return np.degrees(np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0)))
+
+
+def _vec_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def _extended(path: PathData, closed: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Points, normals, tangents and s, a closed loop repeated once more (to wrap windows)."""
+    P, N, T = path.points, path.normals, path.tangents
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    m = len(P)
+    if closed:
+        per = s[-1] + float(np.linalg.norm(P[0] - P[-1]))
+        return np.vstack([P, P]), np.vstack([N, N]), np.vstack([T, T]), np.concatenate([s, s + per]), m
+    return P, N, T, s, m
+
+
+def _window_turn(R: np.ndarray, s: np.ndarray, m: int, closed: bool, angle) -> Figure:
+    """max over i of angle(i, j)/(s_j − s_i), j the first index with s_j ≥ s_i + WINDOW_MM."""
+    idx = np.arange(m)
+    j = np.searchsorted(s, s[idx] + WINDOW_MM - 1e-9)
+    ok = j < len(s)
+    if not ok.any():  # shorter than the window: the whole path
+        ok = np.zeros(m, bool)
+        ok[0] = True
+        j = np.full(m, len(s) - 1)
+    i, j = idx[ok], j[ok]
+    ds = np.maximum(s[j] - s[i], 1e-9)
+    rate = angle(R[i], R[j]) / ds
+    k = int(np.argmax(rate))
+    s_j = float(s[j[k]])
+    if closed and j[k] >= m:
+        s_j -= float(s[m])
+    return Figure(float(rate[k]), (int(i[k]), int(j[k] % m)), (float(s[i[k]]), s_j))
+
+
+def path_quality(path: PathData, closed: bool, mesh: trimesh.Trimesh | None = None,
+                 roughing: bool = False) -> PathQuality:
+    """The figures of the module doc; ``coverage`` only for a ``roughing`` loop with its ``mesh``."""
+    P, N, T, s, m = _extended(path, closed)
+    R = frames(N, T)
+    seg = np.linalg.norm(np.diff(P[: m + 1] if closed else P, axis=0), axis=1)
+    med = float(np.median(seg)) if len(seg) else 0.0
+    g = int(np.argmax(seg)) if len(seg) else 0
+    gap = Figure(float(seg[g]) if len(seg) else 0.0, (g, (g + 1) % m), (float(s[g]), float(s[g + 1])))
+    pair = _angle(R[: len(seg)], R[1 : len(seg) + 1]) if len(seg) else np.zeros(1)
+    p = int(np.argmax(pair))
+    turn_pair = Figure(float(pair[p]), (p, (p + 1) % m), (float(s[p]), float(s[p + 1])))
+    turn = _window_turn(R, s, m, closed, _angle)
+    Nn = N / np.linalg.norm(N, axis=1)[:, None]
+    nturn = _window_turn(Nn, s, m, closed, lambda a, b: _vec_angle(a, b))
+    curv = _curvature(P, s, m, closed)
+    quality = PathQuality(
+        waypoints=m,
+        closed=closed,
+        spacing_median_mm=med,
+        gap=gap,
+        turn_pair=turn_pair,
+        turn_pair_p95_deg=float(np.percentile(pair, 95)),
+        turn_per_mm=turn,
+        normal_turn_per_mm=nturn,
+        curvature=curv,
+        self_intersection=_self_intersection(path.points, s[:m], s[m] if closed else None, med),
+    )
+    if mesh is not None:
+        _, d, _ = trimesh.proximity.ProximityQuery(mesh).on_surface(path.points)
+        k = int(np.argmax(d))
+        quality.surface_distance = Figure(float(d[k]), (k, k), (float(s[k]), float(s[k])))
+        if roughing:
+            quality.coverage = outline_coverage(path.points, mesh)
+    return quality
+
+
+def _curvature(P: np.ndarray, s: np.ndarray, m: int, closed: bool) -> Figure:
+    h = 0.5 * WINDOW_MM
+    if closed:
+        per = s[m]
+        s3 = np.concatenate([s[:m] - per, s[:m], s[:m] + per])
+        P3 = np.vstack([P[:m], P[:m], P[:m]])
+        idx = np.arange(m) + m
+    else:
+        s3, P3, idx = s, P, np.arange(m)
+    lo = np.searchsorted(s3, s3[idx] - h + 1e-9, side="right") - 1
+    hi = np.searchsorted(s3, s3[idx] + h - 1e-9)
+    ok = (lo >= 0) & (hi < len(s3)) & (lo < idx) & (hi > idx)
+    if not ok.any():
+        return Figure(0.0)
+    i, a_i, b_i = idx[ok], lo[ok], hi[ok]
+    a = P3[i] - P3[a_i]
+    b = P3[b_i] - P3[i]
+    num = 2.0 * np.linalg.norm(np.cross(a, b), axis=1)
+    den = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1) * np.linalg.norm(a + b, axis=1)
+    kappa = num / np.maximum(den, 1e-12)
+    k = int(np.argmax(kappa))
+    w = int(i[k]) % m
+    return Figure(float(kappa[k]), (w, w), (float(s3[i[k]] % s[m]) if closed else float(s3[i[k]]),) * 2)
+
+
+def _self_intersection(P: np.ndarray, s: np.ndarray, perimeter: float | None, med: float) -> Figure | None:
+    if med <= 0 or len(P) < 4:
+        return None
+    r = 0.5 * med
+    sep = max(10.0 * med, WINDOW_MM)
+    pairs = cKDTree(P).query_pairs(r, output_type="ndarray")
+    if len(pairs) == 0:
+        return None
+    da = np.abs(s[pairs[:, 0]] - s[pairs[:, 1]])
+    if perimeter is not None:
+        da = np.minimum(da, perimeter - da)
+    bad = pairs[da > sep]
+    if len(bad) == 0:
+        return None
+    d = np.linalg.norm(P[bad[:, 0]] - P[bad[:, 1]], axis=1)
+    k = int(np.argmin(d))
+    i, j = sorted(int(v) for v in bad[k])
+    return Figure(float(d[k]), (i, j), (float(s[i]), float(s[j])))
+
+
+def _outline(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(bin edges in x, y_min, y_max, y_mid per bin) of the mesh's plan view (deterministic)."""
+    x0, x1 = float(mesh.bounds[0, 0]), float(mesh.bounds[1, 0])
+    L = x1 - x0
+    edges = x0 + L * np.linspace(0.02, 0.98, COVERAGE_BINS + 1)
+    # dense surface samples: barycentric grid on every face (no randomness)
+    tri = mesh.triangles
+    w = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1 / 3, 1 / 3, 1 / 3],
+                  [0.5, 0.5, 0], [0, 0.5, 0.5], [0.5, 0, 0.5]], float)
+    pts = np.einsum("kj,fjd->fkd", w, tri).reshape(-1, 3)
+    b = np.digitize(pts[:, 0], edges) - 1
+    ymin = np.full(COVERAGE_BINS, np.nan)
+    ymax = np.full(COVERAGE_BINS, np.nan)
+    for k in range(COVERAGE_BINS):
+        y = pts[b == k, 1]
+        if len(y):
+            ymin[k], ymax[k] = y.min(), y.max()
+    return edges, ymin, ymax, 0.5 * (ymin + ymax)
+
+
+def outline_coverage(points: np.ndarray, mesh: trimesh.Trimesh) -> float:
+    """Share (0–1) of the mesh's plan-view outline that a roughing loop follows (module doc)."""
+    edges, ymin, ymax, mid = _outline(mesh)
+    b = np.digitize(points[:, 0], edges) - 1
+    covered = total = 0
+    for k in range(COVERAGE_BINS):
+        if not math.isfinite(mid[k]):
+            continue
+        y = points[b == k, 1]
+        total += 2
+        covered += bool(np.any((y >= mid[k]) & (y >= ymax[k] - COVERAGE_TOL_MM)))
+        covered += bool(np.any((y <= mid[k]) & (y <= ymin[k] + COVERAGE_TOL_MM)))
+    return covered / total if total else 0.0
+
+
+def check_quality(q: PathQuality, kind: str, file: str | None = None) -> None:
+    """Raise :class:`InputError` for the first figure beyond :data:`DERIVED_LIMITS` [``kind``]."""
+    lim = DERIVED_LIMITS[kind]
+    what = f"the derived {kind} path"
+    if q.surface_distance is not None and q.surface_distance.value > lim["surface_distance_max_mm"]:
+        raise InputError(f"{what} leaves the surface by {q.surface_distance.value:.3f} mm (at most "
+                         f"{lim['surface_distance_max_mm']:g}) at {q.surface_distance.where()}", file)
+    if kind == "roughing" and q.self_intersection is not None:
+        raise InputError(f"{what} crosses itself ({q.self_intersection.value:.3f} mm apart) at "
+                         f"{q.self_intersection.where()}", file)
+    if q.gap.value > lim["gap_ratio"] * q.spacing_median_mm:
+        raise InputError(f"{what} has a gap of {q.gap.value:.2f} mm (more than {lim['gap_ratio']:g} x the median "
+                         f"spacing {q.spacing_median_mm:.2f} mm) at {q.gap.where()}", file)
+    if "turn_max_deg_per_mm" in lim and q.turn_per_mm.value > lim["turn_max_deg_per_mm"]:
+        raise InputError(f"{what} turns too fast: its contact frame turns by {q.turn_per_mm.value:.2f} deg/mm over "
+                         f"{WINDOW_MM:g} mm (at most {lim['turn_max_deg_per_mm']:g}) at {q.turn_per_mm.where()}; "
+                         "is the mesh a clean last or shoe (spikes, tread, small features)?", file)
+    if "normal_turn_max_deg_per_mm" in lim and q.normal_turn_per_mm.value > lim["normal_turn_max_deg_per_mm"]:
+        raise InputError(f"{what} turns too fast: its normals turn by {q.normal_turn_per_mm.value:.2f} deg/mm over "
+                         f"{WINDOW_MM:g} mm (at most {lim['normal_turn_max_deg_per_mm']:g}) at "
+                         f"{q.normal_turn_per_mm.where()}", file)
+    if "curvature_max_per_mm" in lim and q.curvature.value > lim["curvature_max_per_mm"]:
+        raise InputError(f"{what} bends too sharply: curvature {q.curvature.value:.3f} /mm (radius "
+                         f"{1 / q.curvature.value:.1f} mm; at least {1 / lim['curvature_max_per_mm']:g} mm) at "
+                         f"{q.curvature.where()}", file)
+    if "coverage_min" in lim and q.coverage is not None and q.coverage < lim["coverage_min"]:
+        raise InputError(f"{what} follows only {q.coverage:.0%} of the outline (at least "
+                         f"{lim['coverage_min']:.0%}): it does not run round the whole sole edge heel to toe", file)
+
+
+def gate_derived(path: PathData, mesh: trimesh.Trimesh, kind: str, file: str | None = None) -> dict[str, str]:
+    """Figures of a path just derived from ``mesh`` (``kind`` ``roughing`` or ``raster``), checked.
+
+    Returns the ``quality_*`` header lines; raises :class:`InputError` when a figure is out of
+    bounds (:func:`check_quality`).
+    """
+    closed = kind == "roughing"
+    q = path_quality(path, closed, mesh, roughing=closed)
+    check_quality(q, kind, file)
+    return q.header()
+
+
+def to_input_frame(path: PathData, transform: list[list[float]], source: str) -> PathData:
+    """The path in the mesh file's own frame (its axes and origin, mm): the inverse of the
+    loader's ``transform`` (input units → last frame mm, p = A x + b with A = scale · R), so
+    x_mm = Rᵀ (p − b); normals and tangents rotate by Rᵀ. The grading basis (measured in the
+    last frame) is dropped from the header; ``path_frame`` says which frame the path is in."""
+    M = np.asarray(transform, float)
+    A, b = M[:3, :3], M[:3, 3]
+    scale = float(np.cbrt(np.linalg.det(A)))
+    R = A / scale
+    pts = (path.points - b) @ R  # rows: Rᵀ (p − b)
+    hdr = {k: v for k, v in path.header.items() if not k.startswith("last_") and k != "frame_convention"}
+    hdr["path_frame"] = (f"input: the frame of {source} as it is in the file (its axes and origin, in mm); "
+                         "mesh_transform maps it to the aligned last frame")
+    return PathData(pts, path.normals @ R, path.tangents @ R, path.speed, path.tilt_tol_deg, hdr)
