@@ -203,11 +203,12 @@ def test_mesh_job_derives_grades_and_records_the_recipe(tmp_path, data):
     man = data / "m.json"
     man.write_text(json.dumps({"jobs": [
         {"id": "rough40", "cell": "cells/ok/pa10_roughing.yaml", "model": "reference_last",
-         "operation": "roughing", "size": "EU 40", "from_size": 42, "spacing_mm": 40},
+         "operation": "roughing", "size": "EU 40", "from_size": 42, "spacing_mm": 15},
     ]}))
     out = tmp_path / "out"
     res = run_batch(read_manifest(man), out, jobs=1, report_html=False)
     rec = res.records[0]
+    # (at 40 mm the normals turn by 68° between neighbours: refused as more than the robot can follow)
     assert rec["status"] in ("ok", "not_converged"), rec["message"]
     text = (out / "rough40" / "path.csv").read_text()
     assert "# size: EU 40" in text and "# graded_from: EU 42" in text
@@ -215,12 +216,12 @@ def test_mesh_job_derives_grades_and_records_the_recipe(tmp_path, data):
     from trajgen.pathfile import read_path
 
     p = read_path(out / "rough40" / "path.csv")
-    # the loop's perimeter at 40 mm spacing: 17 or so points, evenly spaced within 10 %
+    # the loop's perimeter at 15 mm spacing: 42 or so points, evenly spaced within 10 %
     seg = [float(x) for x in (p.arc_length_mm()[1:] - p.arc_length_mm()[:-1])]
-    assert 10 <= len(p) <= 20 and max(seg) / min(seg) < 1.25
+    assert 35 <= len(p) <= 50 and max(seg) / min(seg) < 1.25
     # graded 2 EU sizes down: length shorter by 2 Paris points (13.3 mm) within 2 %
     assert float(p.header["last_length_mm"]) == pytest.approx(270.0 - 2 * 20 / 3, rel=0.02)
-    assert rec["inputs"]["mesh"]["sha256"] and rec["inputs"]["settings"]["derive"]["spacing_mm"] == 40
+    assert rec["inputs"]["mesh"]["sha256"] and rec["inputs"]["settings"]["derive"]["spacing_mm"] == 15
     rep = json.loads((out / "rough40" / "report.json").read_text())
     assert rep["metrics"]["waypoints"] == len(p)
     # collision-checked against the job's own last, graded like the path (a copy of the cell)

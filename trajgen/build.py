@@ -22,6 +22,7 @@ from .integrator import IntegratorSettings, NullSpaceIntegrator
 from .objectives.clearance import ClearanceObjective
 from .objectives.joint_limits import JointLimitObjective
 from .objectives.singularity import SingularityObjective
+from .pathcheck import check_path_for_cell
 from .pathfile import PathData, read_path
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
@@ -108,6 +109,7 @@ def build_setup(req) -> Setup:
         jerk=rs.jerk_rad_s3,
         source=cell.file,
     )
+    check_path_for_cell(path, cell, robot.n, req.path)  # frames it can follow, on its workpiece mesh
     tool = build_tool(spec, req.tool_type)
     if cell.robot_holds == "workpiece":
         task = ContactTask(robot, tool, "workpiece", cell.workpiece.mount, spec.pose, spec.feed_angle, spec.tilt)

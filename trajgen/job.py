@@ -27,6 +27,7 @@ from .outputs import (
     metrics_csv,
     waypoints_csv,
 )
+from .pathcheck import annotate_failures
 from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
 
@@ -98,7 +99,7 @@ def run_job(req: JobRequest) -> JobResult:
     def not_converged(failures: list[dict]) -> JobResult:
         """Report the failures, keep the diagnostics, leave no program."""
         report["status"] = "not_converged"
-        report["failures"] = failures
+        report["failures"] = annotate_failures(setup.path, failures)
         atomic_write_text(out / "metrics.csv", metrics_text)
         _finish_failed(out, report, keep_metrics=True, req=req)
         timings["total"] = time.perf_counter() - t0

@@ -29,14 +29,18 @@ METRIC_KEYS = (
     "min_manipulability",
 )
 DERIVED_PATH = "path.csv"
+ALIGNED_LAST = "last_aligned.stl"  # a mesh job's last moved into the last frame (when it had to be)
 
 
 def prepare_path(job: BatchJob, folder: Path) -> Path:
     """The path file the job runs on: the manifest's, or ``folder/path.csv`` derived/graded.
 
-    Mesh jobs: the mesh (mm) is loaded with trimesh and the path derived by
+    Mesh jobs: the mesh is loaded by :func:`trajgen.cad.meshio.load_shoe_mesh` (checked to be
+    one last or shoe, brought into the last frame; when that moved it, the aligned mesh is
+    written to ``folder/last_aligned.stl`` and becomes the job's workpiece), the path derived by
     :func:`trajgen.cad.roughing.roughing_path` or :func:`trajgen.cad.raster.raster_path` with
-    the job's recipe; with ``size`` ≠ ``from_size`` the path is graded by
+    the job's recipe and passed through the path-quality gate (:mod:`trajgen.cad.quality`);
+    with ``size`` ≠ ``from_size`` the path is graded by
     :func:`trajgen.cad.grading.grade_path` (length and girth steps of the size system).
     """
     from ..pathfile import read_path, write_path
@@ -45,17 +49,18 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
         return job.path
     header: dict[str, str] = {}
     if job.mesh is not None:
+        import numpy as np
         import trimesh
 
+        from ..cad.meshio import load_shoe_mesh, transform_header
+        from ..cad.quality import gate_derived
         from ..cad.raster import raster_path
         from ..cad.roughing import roughing_path
+        from ..fileio import atomic_write_bytes
 
-        try:
-            mesh = trimesh.load(job.mesh, force="mesh")
-        except Exception as exc:  # trimesh raises many kinds on a bad file
-            raise InputError(f"cannot load the mesh: {exc}", job.mesh) from None
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise InputError("expected a triangle mesh with faces", job.mesh)
+        # the mesh is brought into the last frame (as by trajgen path); when that moved it, the
+        # aligned mesh is the job's workpiece (ALIGNED_LAST, picked up by prepare_cell)
+        mesh, info = load_shoe_mesh(job.mesh)
         d = job.derive or {}
         if d["kind"] == "roughing":
             path = roughing_path(mesh, margin_mm=d["margin_mm"], spacing_mm=d["spacing_mm"],
@@ -63,6 +68,11 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
         else:
             path = raster_path(mesh, d["region"], spacing_mm=d["spacing_mm"], step_mm=d["step_mm"],
                                tilt_tol_deg=d["tilt_tol_deg"], speed_mm_s=d["speed_mm_s"], file=str(job.mesh))
+        header.update(transform_header(info))
+        header.update(gate_derived(path, mesh, "roughing" if d["kind"] == "roughing" else "raster", str(job.mesh)))
+        if not np.allclose(np.asarray(info["transform"]), np.eye(4), atol=1e-9):
+            atomic_write_bytes(folder / ALIGNED_LAST, trimesh.exchange.stl.export_stl(mesh))
+            header["aligned_mesh"] = f"{ALIGNED_LAST} (the job's workpiece mesh)"
         header["source_mesh"] = job.mesh.name
         header["source_mesh_sha256"] = sha256_file(job.mesh)
         header["batch_operation"] = d["operation"]
@@ -120,6 +130,8 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         if isinstance(item, dict) and "mesh" in item:
             item["mesh"] = absolute(item["mesh"])
     last = job.last
+    if job.mesh is not None and job.last == job.mesh and (folder / ALIGNED_LAST).is_file():
+        last = folder / ALIGNED_LAST  # the path was derived on the aligned mesh
     if job.size is not None and job.size != job.from_size:
         import trimesh
 
@@ -127,9 +139,9 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         from ..fileio import atomic_write_bytes
 
         try:
-            mesh = trimesh.load(job.last, force="mesh")
+            mesh = trimesh.load(last, force="mesh")
         except Exception as exc:  # trimesh raises many kinds on a bad file
-            raise InputError(f"cannot load the last mesh: {exc}", job.last) from None
+            raise InputError(f"cannot load the last mesh: {exc}", last) from None
         graded = grade_mesh(mesh, job.from_size, job.size, job.system)
         last = folder / "last.stl"
         atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded))
@@ -138,7 +150,9 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     data["workpiece"]["mesh_units"] = "mm"
     out = folder / "cell.yaml"
     graded_note = ""
-    if last != job.last:
+    if last.name == ALIGNED_LAST:
+        graded_note = ", moved into the last frame"
+    elif last != job.last:
         graded_note = f", graded {job.system.upper()} {job.from_size:g} -> {job.size:g}"
     note = f"# {job.cell.name} with the job's own last as workpiece.mesh ({job.last.name}{graded_note})\n"
     atomic_write_text(out, note + yaml.safe_dump(data, sort_keys=False))

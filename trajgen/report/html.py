@@ -596,9 +596,20 @@ def explain_failure(f: dict, report: dict) -> tuple[str, list[str]]:
     elif kind == "singularity":
         msg = f"The arm came near a singularity: manipulability {v} (minimum {t}) at {where}{worst_txt}."
         tries = ["Add 'singularity' to optimize.objectives.", move, mount, seed]
-    elif kind == "discontinuity":
+    elif kind == "discontinuity" and f.get("cause") == "path_turn":
         msg = (f"Joint {who or '?'} jumped by {v} between consecutive waypoints (at most {t}) "
-               f"at {where}: the robot had to flip its posture.")
+               f"at {where}{worst_txt}: the path itself turns there, its contact frame by "
+               f"{fmt_num(f.get('path_turn_deg'))} deg between two waypoints; the joint motion is what the path "
+               "demands, not a posture change.")
+        tries = ["Use a denser path through this stretch (trajgen path roughing --max-turn-deg 3).",
+                 "Check the path and its mesh there: a spike, tread or small feature makes the frame turn fast.",
+                 split, tilt]
+    elif kind == "discontinuity":
+        turn = f.get("path_turn_deg")
+        smooth = (f"the path turns smoothly there ({fmt_num(turn)} deg between the waypoints), so "
+                  if turn is not None else "")
+        msg = (f"Joint {who or '?'} jumped by {v} between consecutive waypoints (at most {t}) "
+               f"at {where}{worst_txt}: {smooth}the robot had to flip its posture.")
         tries = [split, "Use a denser path (more waypoints) through this stretch.", mount, tilt, seed]
     elif kind == "timing":
         msg = f"Retiming failed: {who or 'the joint limits could not be met along the path'}."
