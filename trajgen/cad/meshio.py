@@ -87,15 +87,35 @@ def _fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)])
 
 
+SOLE_NORMAL_MM = 10.0  # face normals are averaged over this radius before scoring up directions
+
+
+def _smoothed_face_normals(mesh: trimesh.Trimesh, radius_mm: float) -> np.ndarray:
+    """Face normals averaged (by area) over the faces whose centroids are within ``radius_mm``."""
+    from scipy.spatial import cKDTree
+
+    c, a, n = mesh.triangles_center, mesh.area_faces, mesh.face_normals
+    lists = cKDTree(c).query_ball_point(c, r=radius_mm)
+    counts = np.fromiter((len(nb) for nb in lists), dtype=np.int64, count=len(lists))
+    rows = np.repeat(np.arange(len(c)), counts)
+    cols = np.fromiter((j for nb in lists for j in nb), dtype=np.int64, count=int(counts.sum()))
+    acc = np.zeros_like(n)
+    np.add.at(acc, rows, a[cols, None] * n[cols])
+    return acc / np.maximum(np.linalg.norm(acc, axis=1), 1e-300)[:, None]
+
+
 def _sole_up(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Up direction from the sole: the direction d (of 2000 on the sphere) with the largest
-    downward area (n · (−d) > cos 15°) less the upward one (n · d > cos 15°) — a last is
-    left–right symmetric, so its sides score ≈ 0 and only the sole stands out — refined by
-    mean shift (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted mean normal of the faces
-    inside the cone) onto the dominant flat tread."""
+    """Up direction from the sole: the direction d (of 2000 on the sphere) with the largest downward
+    area (n · (−d) > cos 15°) less the upward one (n · d > cos 15°), on the face normals averaged
+    over ``SOLE_NORMAL_MM`` (10 mm, in the mesh's units scaled to mm: tread lugs, a welt's band and
+    scan noise average out; on the raw normals a lugged outsole's welted side outscored its sole)
+    — a last is left–right symmetric, so its sides score ≈ 0 and only the sole stands out —
+    refined by mean shift on the raw normals (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted
+    mean normal of the faces inside the cone) onto the dominant flat tread."""
     dirs = _fibonacci_sphere(2000)
     n, a = mesh.face_normals, mesh.area_faces
-    proj = n @ dirs.T
+    ns = _smoothed_face_normals(mesh, SOLE_NORMAL_MM)
+    proj = ns @ dirs.T
     # a narrow cone: the tread is flat, the sides are curved (with 30° the tall flat side of a
     # boot shaft outscored its sole)
     cos15 = math.cos(math.radians(15))

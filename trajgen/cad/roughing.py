@@ -33,6 +33,7 @@ import networkx as nx
 import numpy as np
 import trimesh
 from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d, median_filter
 
 from ..errors import InputError
 from ..pathfile import PathData
@@ -51,10 +52,22 @@ from .surface import (
 FRAME_NOTE = "origin top centre of the last (cone); +x heel->toe; +z up (sole at -z); y = z x x"
 TURN_FLOOR_MM = 0.1  # smallest spacing the max_turn_deg refinement makes (mm)
 TURN_MAX_ROUNDS = 12  # refinement rounds (each splits every offending pair; turns shrink about as 1/k)
+ROBUST_NORMAL_MM = 10.0  # robust derivation: normals averaged over this radius for the feather edge
+ROBUST_WALK_NORMAL_MM = 5.0  # ... and over this one for the margin walk
+ROBUST_SMOOTH_MM = 5.0  # ... and the feather edge and the line smoothed with this sigma
+LEDGE_SEARCH_MM = 20.0  # robust walk: a welt's ledge is looked for this far above the feather edge
+LEDGE_NORMAL_MM = 2.0  # ... on normals averaged over this radius
+LEDGE_WINDOW_MM = 60.0  # ... and its height filtered along the loop over this length
 
 
-def feather_edge(mesh: trimesh.Trimesh, surface: Surface | None = None, file: str | None = None) -> np.ndarray:
+def feather_edge(
+    mesh: trimesh.Trimesh, surface: Surface | None = None, file: str | None = None, normal_radius_mm: float = 0.0
+) -> np.ndarray:
     """The feather edge (sole/upper boundary) as a closed, smoothed polyline on the surface (mm).
+
+    ``normal_radius_mm`` > 0: the iso-line of the vertex normals averaged over that radius
+    (:func:`smoothed_vertex_normals`) instead of trimesh's vertex normals, so that tread, lugs,
+    scan noise and flat facets do not bend it (the robust derivation).
 
     Raises :class:`InputError` when the mesh has no clear bottom (the area facing flat down,
     within 15° of −z, is under 15 % of the footprint x-extent × y-extent, or no loop exists).
@@ -67,20 +80,39 @@ def feather_edge(mesh: trimesh.Trimesh, surface: Surface | None = None, file: st
             f"{FLAT_BOTTOM_MIN:.0%} of the footprint ({FLAT_BOTTOM_MIN * footprint:.0f} mm²); check the up axis",
             file,
         )
-    loop = _iso_loop(mesh, -math.cos(math.radians(SOLE_ANGLE_DEG)), file)
+    nz = smoothed_vertex_normals(surface, normal_radius_mm)[:, 2] if normal_radius_mm > 0 else None
+    loop = _iso_loop(mesh, -math.cos(math.radians(SOLE_ANGLE_DEG)), file, nz)
     loop, ds = resample_closed(loop, 0.5)
-    loop = smooth_closed(loop, 3.0 / ds)
+    loop = smooth_closed(loop, (3.0 if normal_radius_mm <= 0 else ROBUST_SMOOTH_MM) / ds)
     loop, _, _ = surface.project(loop)
     return loop
 
 
-def _iso_loop(mesh: trimesh.Trimesh, level: float, file: str | None) -> np.ndarray:
+def smoothed_vertex_normals(surface: Surface, radius_mm: float) -> np.ndarray:
+    """Unit normals at the mesh vertices: Σ A_f exp(−d²/2σ²) n_f over the faces whose centroid is
+    within ``radius_mm`` (σ = radius/2) of the vertex, plus trimesh's vertex normal (weight 1e-9,
+    for a vertex with no face centroid in reach)."""
+    mesh = surface.mesh
+    V = mesh.vertices
+    lists = surface.tree.query_ball_point(V, r=radius_mm)
+    counts = np.fromiter((len(nb) for nb in lists), dtype=np.int64, count=len(lists))
+    rows = np.repeat(np.arange(len(V)), counts)
+    cols = np.fromiter((j for nb in lists for j in nb), dtype=np.int64, count=int(counts.sum()))
+    d2 = np.sum((surface.centers[cols] - V[rows]) ** 2, axis=1)
+    w = surface.areas[cols] * np.exp(-d2 / (2 * (radius_mm / 2.0) ** 2))
+    acc = 1e-9 * mesh.vertex_normals.copy()
+    np.add.at(acc, rows, w[:, None] * surface.face_normals[cols])
+    return acc / np.linalg.norm(acc, axis=1)[:, None]
+
+
+def _iso_loop(mesh: trimesh.Trimesh, level: float, file: str | None, nz: np.ndarray | None = None) -> np.ndarray:
     """The longest closed iso-line n_z(vertex) = level (marching triangles on vertex normals).
 
-    Vertex normals are trimesh's area-weighted ones, interpolated linearly along edges, so the
-    line runs smoothly through the triangles instead of along the zig-zag of face edges.
+    Vertex normals are trimesh's area-weighted ones (or the given ``nz`` per vertex), interpolated
+    linearly along edges, so the line runs smoothly through the triangles instead of along the
+    zig-zag of face edges.
     """
-    f = mesh.vertex_normals[:, 2] - level
+    f = (mesh.vertex_normals[:, 2] if nz is None else nz) - level
     f = np.where(np.abs(f) < 1e-12, 1e-12, f)
     edges = mesh.edges_unique
     fa, fb = f[edges[:, 0]], f[edges[:, 1]]
@@ -125,8 +157,11 @@ def _orient(points: np.ndarray, start: str) -> np.ndarray:
     return np.roll(points, -i0, axis=0)
 
 
-def margin_line(surface: Surface, feather: np.ndarray, margin_mm: float, substep_mm: float = 0.5) -> np.ndarray:
-    """Walk each feather-edge point ``margin_mm`` along the surface away from the sole (mm)."""
+def margin_line(
+    surface: Surface, feather: np.ndarray, margin_mm: float, substep_mm: float = 0.5, normal_radius_mm: float = 0.0
+) -> np.ndarray:
+    """Walk each feather-edge point ``margin_mm`` along the surface away from the sole (mm); the
+    walking direction is taken from the normals smoothed over ``normal_radius_mm`` (0: the face's)."""
     p = feather.copy()
     if margin_mm <= 0:
         return p
@@ -135,13 +170,58 @@ def margin_line(surface: Surface, feather: np.ndarray, margin_mm: float, substep
     t = np.roll(feather, -1, axis=0) - np.roll(feather, 1, axis=0)
     t /= np.linalg.norm(t, axis=1)[:, None]
     for _ in range(nsteps):
-        n = surface.normals(p, 0.0)
+        n = surface.normals(p, normal_radius_mm)
         b = np.cross(n, t)
         b -= np.einsum("ij,ij->i", b, n)[:, None] * n
         b /= np.linalg.norm(b, axis=1)[:, None]
         b *= np.where(b[:, 2] < 0, -1.0, 1.0)[:, None]
         p, _, _ = surface.project(p + h * b)
     return p
+
+
+def margin_line_over_ledges(
+    surface: Surface, feather: np.ndarray, margin_mm: float, substep_mm: float = 0.5
+) -> np.ndarray:
+    """The robust margin walk: like :func:`margin_line` on normals averaged over
+    ``ROBUST_WALK_NORMAL_MM`` (the walk climbs a welt's ledge instead of stalling on it), and
+    ``margin_mm`` above the highest *ledge* met within ``LEDGE_SEARCH_MM`` of the feather edge:
+    where the walk leaves a stretch facing up (normal averaged over ``LEDGE_NORMAL_MM``,
+    n_z > cos 60°: the top of a welt or of an outsole's rim) for a wall again (n_z < 0.3). A toe
+    cap's top, which faces up and stays so, is no ledge. Without a ledge the line is
+    ``margin_mm`` above the edge."""
+    nsteps = max(1, int(math.ceil((LEDGE_SEARCH_MM + margin_mm) / substep_mm)))
+    h = (LEDGE_SEARCH_MM + margin_mm) / nsteps
+    n_search = int(round(LEDGE_SEARCH_MM / h))
+    n_margin = nsteps - n_search
+    t = np.roll(feather, -1, axis=0) - np.roll(feather, 1, axis=0)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    p = feather.copy()
+    track = [p]
+    ledge_at = np.zeros(len(p), dtype=np.int64)
+    on_ledge = np.zeros(len(p), dtype=bool)
+    for k in range(1, nsteps + 1):
+        n = surface.normals(p, ROBUST_WALK_NORMAL_MM)
+        b = np.cross(n, t)
+        b -= np.einsum("ij,ij->i", b, n)[:, None] * n
+        b /= np.linalg.norm(b, axis=1)[:, None]
+        b *= np.where(b[:, 2] < 0, -1.0, 1.0)[:, None]
+        p, _, _ = surface.project(p + h * b)
+        track.append(p)
+        if k <= n_search:
+            nz = surface.normals(p, LEDGE_NORMAL_MM)[:, 2]
+            left = on_ledge & (nz < 0.3)
+            ledge_at[left] = k
+            on_ledge = (on_ledge & ~left) | (nz > math.cos(math.radians(SOLE_ANGLE_DEG)))
+    track = np.stack(track)  # (steps + 1, m, 3)
+    # the ledge height varies slowly along a shoe: a running median over LEDGE_WINDOW_MM of the
+    # loop (then Gaussian, σ a quarter of it) keeps a few points that missed it, or met a
+    # lug, from making the line jump
+    ds = float(np.median(np.linalg.norm(np.roll(feather, -1, axis=0) - feather, axis=1)))
+    win = max(3, int(round(LEDGE_WINDOW_MM / ds)) | 1)
+    steps = median_filter(ledge_at.astype(float), size=win, mode="wrap")
+    steps = gaussian_filter1d(steps, win / 4.0, mode="wrap")
+    k = np.clip(np.round(steps).astype(np.int64) + n_margin, 0, nsteps)
+    return track[k, np.arange(len(feather))]
 
 
 def frame_turn_deg(normals: np.ndarray, tangents: np.ndarray, closed: bool = True) -> np.ndarray:
@@ -231,8 +311,16 @@ def roughing_path(
     normal_smoothing_mm: float = 15.0,
     file: str | None = None,
     max_turn_deg: float | None = None,
+    derivation: str = "auto",
 ) -> PathData:
     """Closed roughing loop ``margin_mm`` (geodesic) above the feather edge, on the mesh surface.
+
+    ``derivation``: ``plain`` (the iso-line of trimesh's vertex normals, steps 1–7 of the module
+    doc), ``robust`` (the same on normals averaged over ``ROBUST_NORMAL_MM``, the walk on normals
+    averaged over ``ROBUST_WALK_NORMAL_MM``, the edge and the line smoothed with σ =
+    ``ROBUST_SMOOTH_MM``: tread, lugs, welts, scan noise and flat facets do not bend the line) or
+    ``auto`` (default: plain, and robust when the plain loop fails the roughing gate of
+    :mod:`trajgen.cad.quality`; the header's ``derivation`` then says so and why).
 
     Points are on the surface (closest-point projection), spaced evenly by ``spacing_mm``
     (the exact spacing is perimeter/round(perimeter/spacing)); normals outward, smoothed over
@@ -261,11 +349,46 @@ def roughing_path(
         )
     if max_turn_deg is not None and not (math.isfinite(max_turn_deg) and max_turn_deg > 0):
         raise InputError(f"expected max_turn_deg > 0, got {max_turn_deg}", file, key="max_turn_deg")
+    if derivation not in ("auto", "plain", "robust"):
+        raise InputError(f"derivation must be auto, plain or robust, got '{derivation}'", file, key="derivation")
     surface = Surface(mesh)
-    feather = feather_edge(mesh, surface, file)
-    line = margin_line(surface, feather, margin_mm)
+    args = (mesh, surface, margin_mm, spacing_mm, start, normal_smoothing_mm, file, max_turn_deg)
+    if derivation != "auto":
+        return _derive(*args, robust=derivation == "robust")
+    from .quality import check_quality, path_quality
+
+    plain = _derive(*args, robust=False)
+    try:
+        check_quality(path_quality(plain, True, mesh, roughing=True), "roughing", file)
+        return plain
+    except InputError as exc:
+        why = exc.detail
+    robust = _derive(*args, robust=True)
+    robust.header["derivation"] = (f"robust (normals averaged over {ROBUST_NORMAL_MM:g} mm); the plain iso-line "
+                                   f"failed the gate: {why}")
+    return robust
+
+
+def _derive(
+    mesh: trimesh.Trimesh,
+    surface: Surface,
+    margin_mm: float,
+    spacing_mm: float,
+    start: str,
+    normal_smoothing_mm: float,
+    file: str | None,
+    max_turn_deg: float | None,
+    robust: bool,
+) -> PathData:
+    """One derivation of :func:`roughing_path` (plain or robust)."""
+    feather = feather_edge(mesh, surface, file, ROBUST_NORMAL_MM if robust else 0.0)
+    if robust:
+        feather, _ = resample_closed(feather, 2.0)
+        line = margin_line_over_ledges(surface, feather, margin_mm)
+    else:
+        line = margin_line(surface, feather, margin_mm)
     line, ds = resample_closed(line, 0.5)
-    line = smooth_closed(line, 1.5 / ds)
+    line = smooth_closed(line, (ROBUST_SMOOTH_MM if robust else 1.5) / ds)
     for _ in range(3):
         line, ds = resample_closed(line, spacing_mm)
         line, _, _ = surface.project(line)
