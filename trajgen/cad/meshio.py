@@ -87,15 +87,35 @@ def _fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)])
 
 
+SOLE_NORMAL_MM = 10.0  # face normals are averaged over this radius before scoring up directions
+
+
+def _smoothed_face_normals(mesh: trimesh.Trimesh, radius_mm: float) -> np.ndarray:
+    """Face normals averaged (by area) over the faces whose centroids are within ``radius_mm``."""
+    from scipy.spatial import cKDTree
+
+    c, a, n = mesh.triangles_center, mesh.area_faces, mesh.face_normals
+    lists = cKDTree(c).query_ball_point(c, r=radius_mm)
+    counts = np.fromiter((len(nb) for nb in lists), dtype=np.int64, count=len(lists))
+    rows = np.repeat(np.arange(len(c)), counts)
+    cols = np.fromiter((j for nb in lists for j in nb), dtype=np.int64, count=int(counts.sum()))
+    acc = np.zeros_like(n)
+    np.add.at(acc, rows, a[cols, None] * n[cols])
+    return acc / np.maximum(np.linalg.norm(acc, axis=1), 1e-300)[:, None]
+
+
 def _sole_up(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Up direction from the sole: the direction d (of 2000 on the sphere) with the largest
-    downward area (n · (−d) > cos 15°) less the upward one (n · d > cos 15°) — a last is
-    left–right symmetric, so its sides score ≈ 0 and only the sole stands out — refined by
-    mean shift (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted mean normal of the faces
-    inside the cone) onto the dominant flat tread."""
+    """Up direction from the sole: the direction d (of 2000 on the sphere) with the largest downward
+    area (n · (−d) > cos 15°) less the upward one (n · d > cos 15°), on the face normals averaged
+    over ``SOLE_NORMAL_MM`` (10 mm, in the mesh's units scaled to mm: tread lugs, a welt's band and
+    scan noise average out; on the raw normals a lugged outsole's welted side outscored its sole)
+    — a last is left–right symmetric, so its sides score ≈ 0 and only the sole stands out —
+    refined by mean shift on the raw normals (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted
+    mean normal of the faces inside the cone) onto the dominant flat tread."""
     dirs = _fibonacci_sphere(2000)
     n, a = mesh.face_normals, mesh.area_faces
-    proj = n @ dirs.T
+    ns = _smoothed_face_normals(mesh, SOLE_NORMAL_MM)
+    proj = ns @ dirs.T
     # a narrow cone: the tread is flat, the sides are curved (with 30° the tall flat side of a
     # boot shaft outscored its sole)
     cos15 = math.cos(math.radians(15))
@@ -186,6 +206,12 @@ def load_shoe_mesh(
             "(the outward normals, the sole boundary and collision checks need it)",
             file,
         )
+    bodies = int(mesh.body_count)
+    if bodies > 1:
+        raise InputError(
+            f"the mesh has {bodies} separate bodies; expected one last or shoe (split the file, one job per shoe)",
+            file,
+        )
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
         repairs.append("winding made consistent")
@@ -273,6 +299,7 @@ def load_shoe_mesh(
             f"{FLAT_BOTTOM_MIN:.0%} of the footprint {footprint:.0f} mm² after alignment ({method}); give up/forward",
             file,
         )
+    check_shoe_shape(mesh, file, method)
     info = {
         "file": str(file),
         "units": "m" if scale == 1000.0 else "mm",
@@ -284,6 +311,54 @@ def load_shoe_mesh(
         "faces": len(mesh.faces),
     }
     return mesh, info
+
+
+# Proportions of a last or shoe in the last frame (L = x, W = y, H = z extent). Measured on the
+# parametric lasts and samples: W/L 0.36, H/L 0.43-0.64, width at 3 % of the length 0.44 W and
+# at 97 % 0.28-0.47 W, the rear fifth 2.0-3.5 times as tall as the front fifth.
+SHAPE_LIMITS = {"width": (0.2, 0.6), "height": (0.2, 1.2), "end_width_max": 0.8, "heel_over_toe_min": 1.3}
+
+
+def check_shoe_shape(mesh: trimesh.Trimesh, file: Path | str | None = None, method: str = "") -> None:
+    """Refuse a mesh (already in the last frame) that is not shaped like one last or shoe.
+
+    The checks (:data:`SHAPE_LIMITS`): width/length and height/length in range; the plan view
+    narrows at both ends (the section at 3 % and at 97 % of the length is at most 0.8 of the
+    width wide: a box or a cylinder is as wide there as anywhere); the heel end is taller than
+    the toe end (the up-extent of the rear fifth is at least 1.3 times the front fifth's).
+    """
+    L, W, H = (float(v) for v in mesh.extents)
+    lim = SHAPE_LIMITS
+    via = " after alignment" if method else ""
+    for name, val in (("width", W / L), ("height", H / L)):
+        lo, hi = lim[name]
+        if not lo <= val <= hi:
+            raise InputError(
+                f"not a last or shoe: its {name} is {val:.2f} of its length {L:.0f} mm{via}, expected "
+                f"{lo:g}-{hi:g} (proportions)",
+                file,
+            )
+    for u, end in ((0.03, "heel"), (0.97, "toe")):
+        x = float(mesh.bounds[0, 0] + u * L)
+        sec = mesh.section(plane_origin=[x, 0.0, 0.0], plane_normal=[1.0, 0.0, 0.0])
+        w = float(np.ptp(np.vstack(sec.discrete)[:, 1])) if sec is not None else 0.0
+        if w > lim["end_width_max"] * W:
+            raise InputError(
+                f"not a last or shoe: no {end} (at {u:.0%} of the length it is {w:.0f} mm wide, "
+                f"{w / W:.0%} of its width {W:.0f} mm{via}; a last narrows to its heel and toe)",
+                file,
+            )
+    v = mesh.vertices
+    s = v[:, 0]
+    lo, hi = s.min(), s.max()
+    rear = np.ptp(v[s <= lo + 0.2 * (hi - lo), 2])
+    front = np.ptp(v[s >= hi - 0.2 * (hi - lo), 2])
+    if rear < lim["heel_over_toe_min"] * front:
+        raise InputError(
+            f"not a last or shoe: its heel end is {rear:.0f} mm tall and its toe end {front:.0f} mm{via}; "
+            f"expected the heel at least {lim['heel_over_toe_min']:g} times as tall as the toe",
+            file,
+        )
 
 
 def transform_header(info: dict) -> dict[str, str]:
