@@ -107,6 +107,7 @@ def build_setup(req) -> Setup:
         acceleration=rs.acceleration_rad_s2,
         jerk=rs.jerk_rad_s3,
         source=cell.file,
+        xacro_args=rs.xacro_args,
     )
     tool = build_tool(spec, req.tool_type)
     if cell.robot_holds == "workpiece":

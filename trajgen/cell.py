@@ -98,6 +98,7 @@ class RobotSpec:
     velocity_rad_s: np.ndarray | None
     acceleration_rad_s2: np.ndarray | None
     jerk_rad_s3: np.ndarray | None
+    xacro_args: dict[str, str] = field(default_factory=dict)  # robot.urdf is a .xacro: its arguments
 
 
 @dataclass
@@ -352,9 +353,10 @@ def load_cell(file: str | Path) -> Cell:
 def _robot(s: _Section) -> RobotSpec:
     s.allow(
         "urdf", "package_dirs", "base", "flange", "joints", "locked_deg", "home_deg",
-        "velocity_limits_deg_s", "acceleration_limits_deg_s2", "jerk_limits_deg_s3", "notes",
+        "velocity_limits_deg_s", "acceleration_limits_deg_s2", "jerk_limits_deg_s3", "notes", "xacro_args",
     )
     urdf = s.file_path("urdf")
+    xacro_args = _xacro_args(s, urdf)
     pkg = s.raw("package_dirs", required=False, default=[])
     if not isinstance(pkg, list) or not all(isinstance(x, str) for x in pkg):
         raise s.err("package_dirs", "expected a list of folder names")
@@ -386,7 +388,20 @@ def _robot(s: _Section) -> RobotSpec:
         velocity_rad_s=None if vel is None else np.radians(vel),
         acceleration_rad_s2=None if acc is None else np.radians(acc),
         jerk_rad_s3=None if jerk is None else np.radians(jerk),
+        xacro_args=xacro_args,
     )
+
+
+def _xacro_args(s: _Section, urdf: Path) -> dict[str, str]:
+    """``robot.xacro_args``: a mapping arg name → value (number, text or boolean; passed as text)."""
+    raw = s.raw("xacro_args", required=False, default={})
+    if not isinstance(raw, dict) or not all(
+        isinstance(k, str) and isinstance(v, str | int | float | bool) for k, v in raw.items()
+    ):
+        raise s.err("xacro_args", "expected a mapping xacro arg name → value")
+    if raw and urdf.suffix.lower() != ".xacro":
+        raise s.err("xacro_args", f"robot.urdf {urdf.name} is not a .xacro file; xacro_args apply to xacro only")
+    return {k: (str(v).lower() if isinstance(v, bool) else str(v)) for k, v in raw.items()}
 
 
 def _mesh(s: _Section, units: str) -> MeshRef | None:

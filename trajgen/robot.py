@@ -10,7 +10,11 @@ Jacobians returned here are 6 × n with rows (v, ω):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import io
+import os
+import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -146,8 +150,10 @@ def load_robot(
     acceleration: Sequence[float] | None = None,
     jerk: Sequence[float] | None = None,
     source: str | Path | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> Robot:
-    """Load a URDF with pinocchio and reduce it to the active joints.
+    """Load a URDF (or a ``.xacro`` file, expanded with ``xacro_args``) and reduce it to the
+    active joints.
 
     Joints not listed in ``joints`` are locked at ``locked_rad`` (or their neutral value).
     Limits default to the URDF's; ``velocity``/``acceleration``/``jerk`` override them.
@@ -156,14 +162,21 @@ def load_robot(
     ``source`` names the cell file in error messages.
     """
     src = source or urdf
+    xml = None
+    if is_xacro(urdf):
+        xml = expand_xacro(Path(urdf), xacro_args or {}, package_dirs, src)
+    elif xacro_args:
+        raise InputError(f"xacro_args given but {Path(urdf).name} is not a .xacro file", src, "robot.xacro_args")
     try:
-        full = pin.buildModelFromUrdf(str(urdf))
+        full = pin.buildModelFromUrdf(str(urdf)) if xml is None else pin.buildModelFromXML(xml)
     except Exception as exc:  # pinocchio raises ValueError/RuntimeError on parse errors
         raise InputError(f"cannot load URDF {urdf}: {exc}", src, "robot.urdf") from exc
+    dirs = [str(p) for p in package_dirs]
     try:
-        geom_full = pin.buildGeomFromUrdf(
-            full, str(urdf), pin.COLLISION, package_dirs=[str(p) for p in package_dirs]
-        )
+        if xml is None:
+            geom_full = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=dirs)
+        else:
+            geom_full = pin.buildGeomFromUrdfString(full, xml, pin.COLLISION, package_dirs=dirs)
     except Exception as exc:
         raise InputError(
             f"cannot load the collision geometry of {urdf}: {exc}", src, "robot.package_dirs"
@@ -275,6 +288,99 @@ def load_robot(
         flange_frame=model.getFrameId(flange),
         home=home,
     )
+
+
+# -- xacro --------------------------------------------------------------------------------
+
+def is_xacro(file: str | Path) -> bool:
+    """Is this robot description a xacro file (``*.xacro``, e.g. ``robot.urdf.xacro``)?"""
+    return Path(file).suffix.lower() == ".xacro"
+
+
+_XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals
+_XACRO_CACHE: dict[tuple, tuple[str, tuple[tuple[str, int], ...]]] = {}
+
+
+def expand_xacro(
+    file: Path,
+    args: Mapping[str, str],
+    package_dirs: Sequence[Path] = (),
+    source: str | Path | None = None,
+) -> str:
+    """The URDF text of a xacro file, expanded with the PyPI ``xacro`` package (no ROS needed).
+
+    ``args`` are the ``xacro:arg`` values (text). ``$(find pkg)`` resolves to the folder
+    ``pkg`` inside one of ``package_dirs`` (or a package dir named ``pkg``), as ``package://``
+    does for pinocchio; relative mesh file names are made absolute from the xacro file's
+    folder. The result is deterministic (no banner, no time) and kept in memory for the
+    process, keyed by the file, the arguments and the modification times of every included
+    file. Any xacro or XML error is an :class:`InputError` on ``robot.urdf`` naming the file.
+    """
+    file = Path(file).resolve()
+    src = source or file
+    key = (str(file), tuple(sorted((str(k), str(v)) for k, v in args.items())), tuple(str(p) for p in package_dirs))
+    hit = _XACRO_CACHE.get(key)
+    if hit is not None and all(_mtime(f) == m for f, m in hit[1]):
+        return hit[0]
+    try:
+        import xacro
+        import xacro.substitution_args as xsub
+    except ImportError as exc:  # pragma: no cover - a pinned dependency
+        raise InputError(f"{file.name} is a xacro file but the xacro package is not installed",
+                         src, "robot.urdf") from exc
+    dirs = [Path(p) for p in package_dirs]
+    not_found: list[InputError] = []
+
+    def find(pkg: str) -> str:
+        for d in dirs:
+            if (d / pkg).is_dir():
+                return str((d / pkg).resolve())
+            if d.name == pkg:
+                return str(d.resolve())
+        not_found.append(InputError(
+            f"$(find {pkg}) in {file.name}: no folder '{pkg}' in robot.package_dirs {[str(d) for d in dirs]}",
+            src, "robot.package_dirs",
+        ))
+        raise LookupError(pkg)
+
+    with _XACRO_LOCK, contextlib.redirect_stderr(io.StringIO()):  # xacro prints its warnings
+        saved = (xsub._eval_find, xsub._eval_dict.get("find"), xacro.verbosity)
+        xsub._eval_find = find
+        xsub._eval_dict["find"] = find
+        xacro.verbosity = 0
+        try:
+            xacro.all_includes = []
+            xacro.init_stacks(str(file))
+            doc = xacro.parse(None, str(file))
+            xacro.process_doc(doc, mappings={str(k): str(v) for k, v in args.items()})
+            includes = [str(file), *(str(Path(f).resolve()) for f in xacro.all_includes)]
+        except Exception as exc:  # XacroException, ExpatError, substitution errors, OSError
+            if not_found:
+                raise not_found[0] from None
+            where = ""
+            stack = getattr(xacro, "filestack", None) or []
+            if stack and stack[-1] and Path(stack[-1]).resolve() != file:
+                where = f" (in {Path(stack[-1]).name})"
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            raise InputError(f"cannot expand xacro {file}{where}: {msg}", src, "robot.urdf") from None
+        finally:
+            xsub._eval_find, xacro.verbosity = saved[0], saved[2]
+            if saved[1] is not None:
+                xsub._eval_dict["find"] = saved[1]
+    for el in doc.getElementsByTagName("mesh"):
+        name = el.getAttribute("filename")
+        if name and "://" not in name and not os.path.isabs(name):
+            el.setAttribute("filename", str((file.parent / name).resolve()))
+    xml = doc.documentElement.toxml()
+    _XACRO_CACHE[key] = (xml, tuple((f, _mtime(f)) for f in dict.fromkeys(includes)))
+    return xml
+
+
+def _mtime(file: str) -> int:
+    try:
+        return os.stat(file).st_mtime_ns
+    except OSError:
+        return -1
 
 
 def _limit_vector(values, default, n, src, key) -> np.ndarray:
