@@ -57,6 +57,7 @@ def _register_optional() -> None:
         ("verify_cmd", ("verify",)),
         ("batch_cmd", ("batch",)),
         ("report_cmd", ("report",)),
+        ("cell_cmd", ("cell",)),
     ):
         try:
             m = importlib.import_module(f"{__name__}.{mod}")
