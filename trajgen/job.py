@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,6 +47,7 @@ class JobRequest:
     strategy: str | None = None  # override optimize.strategy
     tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
     verify: bool = True
+    on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
 
 
 @dataclass
@@ -73,6 +75,7 @@ def run_job(req: JobRequest) -> JobResult:
         _finish_failed(out, report, req=req)
         raise
     timings["load"] = time.perf_counter() - t0
+    setup.integrator.on_waypoint = req.on_waypoint
     inputs.update(setup.extra_inputs)
 
     t1 = time.perf_counter()

@@ -8,7 +8,6 @@ the Dask scheduler cannot be reached or its workers cannot run the jobs.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -16,32 +15,30 @@ import click
 
 from ..batch import FolderLockedError, ManifestError, read_manifest, run_batch
 from ..batch.dask_executor import ClusterError  # no Dask import: that happens only with --executor dask
+from .progress import TerminalBar
 
 
 class _Progress:
     """Log lines on stderr (job id and status); a one-line bar below them when stderr is a TTY."""
 
     def __init__(self, stream, tty: bool) -> None:
-        self.stream = stream
+        self.term = TerminalBar(stream, tty)
         self.tty = tty
-        self.bar_shown = False
         self.running: set[str] = set()
 
     def __call__(self, what: str, rec: dict, done: int, total: int) -> None:
         if what == "start":
             self.running.add(rec["id"])
             if not self.tty:
-                self._line(f"trajgen batch: {rec['id']}: started")
+                self.term.line(f"trajgen batch: {rec['id']}: started")
         else:
             self.running.discard(rec["id"])
-            self._line(self._describe(what, rec))
-        if self.tty:
-            self._bar(done, total)
+            self.term.line(self._describe(what, rec))
+        running = ", ".join(sorted(self.running))[:30]
+        self.term.bar(done, total, f"running: {running}" if running else "")
 
     def close(self) -> None:
-        if self.tty and self.bar_shown:
-            self.stream.write("\r\x1b[K")
-            self.stream.flush()
+        self.term.close()
 
     @staticmethod
     def _describe(what: str, rec: dict) -> str:
@@ -58,21 +55,6 @@ class _Progress:
         if rec["status"] == "error" and rec.get("message"):
             parts.append(f"- {rec['message'].splitlines()[0]}")
         return " ".join(parts)
-
-    def _line(self, text: str) -> None:
-        if self.tty:
-            self.stream.write("\r\x1b[K")
-        self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def _bar(self, done: int, total: int) -> None:
-        width = max(10, min(40, shutil.get_terminal_size((80, 20)).columns - 40))
-        fill = int(width * done / max(total, 1))
-        running = ", ".join(sorted(self.running))[:30]
-        self.stream.write(f"\r\x1b[K[{'#' * fill}{'.' * (width - fill)}] {done}/{total}"
-                          f"{'  running: ' + running if running else ''}")
-        self.stream.flush()
-        self.bar_shown = True
 
 
 @click.command()

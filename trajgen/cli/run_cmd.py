@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from ..job import JobRequest, run_job
+from .progress import TerminalBar, WaypointProgress
 
 
 @click.command()
@@ -39,7 +40,13 @@ def run(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
     )
-    res = run_job(req)
+    bar = TerminalBar(sys.stderr, min_interval_s=0.1)
+    if bar.tty:  # a progress bar on a terminal only: cron and Make logs stay clean
+        req.on_waypoint = WaypointProgress(bar)
+    try:
+        res = run_job(req)
+    finally:
+        bar.close()
     if as_json:
         import json
 
