@@ -110,7 +110,7 @@ def test_ok_report_sections_images_and_worst_margins(jobs):
         w, h = _png_size(data)
         assert 400 <= w <= 1400 and 200 <= h <= 1200  # plots, the map and the 3-D views
     _assert_self_contained(text)
-    assert "<script" not in text
+    assert text.count("<script>") == 1 and "const PB_DATA = " in text  # the playback only
     # the worst position error is located where metrics.csv has its maximum
     pos = np.array([float(r[head.index("position_error_mm")]) for r in rows])
     k = int(np.argmax(pos))

@@ -91,11 +91,13 @@ def run_job(req: JobRequest) -> JobResult:
     if req.report_html:
         # the report's feasibility map and 3-D views need the model: computed here, drawn later
         from .report.feasibility import compute_feasibility
+        from .report.playback import write_playback
         from .report.view3d import render_cell_views
 
         t_f = time.perf_counter()
         compute_feasibility(setup, result, out)
         render_cell_views(setup, result, out)
+        write_playback(setup, result, out)  # the waypoints reached; replaced by the program's when ok
         timings["feasibility"] = time.perf_counter() - t_f
 
     def not_converged(failures: list[dict]) -> JobResult:
@@ -139,6 +141,10 @@ def run_job(req: JobRequest) -> JobResult:
         "krl_max_lines": setup.cell.output.krl_max_lines,
     }
     written = write_programs(traj, out, formats, "program", options)
+    if req.report_html:
+        from .report.playback import write_playback
+
+        write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
     atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
     atomic_write_text(out / "metrics.csv", metrics_text)
     m = report["metrics"]

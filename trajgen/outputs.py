@@ -18,7 +18,7 @@ def clear_program_files(out: Path, keep_metrics: bool = False, keep_extras: bool
 
     Called before writing, so a folder never mixes outputs of two runs, and on
     ``not_converged``/``error`` so that no program is left behind. ``keep_metrics`` and
-    ``keep_extras`` (the report's feasibility map and 3-D views) keep this run's diagnostics.
+    ``keep_extras`` (the report's feasibility map, 3-D views and playback) keep this run's diagnostics.
     """
     out = Path(out)
     if not out.is_dir():
@@ -30,7 +30,7 @@ def clear_program_files(out: Path, keep_metrics: bool = False, keep_extras: bool
         if (
             name.startswith(PROGRAM_PREFIX)
             or name == "waypoints.csv"
-            or (not keep_extras and name in ("feasibility.csv", "view3d.json"))
+            or (not keep_extras and name in ("feasibility.csv", "view3d.json", "playback.json"))
             or (not keep_extras and name.startswith("view3d_") and name.endswith(".png"))
             or (name == "metrics.csv" and not keep_metrics)
         ):

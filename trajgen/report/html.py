@@ -2,10 +2,11 @@
 
 Built from the job folder's files only (DESIGN.md §4.3): ``report.json`` (required),
 ``metrics.csv``, ``waypoints.csv``, ``program.csv``, ``feasibility.csv`` (trajgen.report.feasibility)
-and the 3-D views ``view3d_*.png`` / ``view3d.json`` (trajgen.report.view3d) when present. The page is
-self-contained (matplotlib PNGs embedded as base64 ``data:`` URIs, inline CSS, no script,
-no network) and deterministic: figures are drawn with matplotlib's default style and the
-Agg renderer, PNGs carry no metadata, nothing depends on the clock, so the same folder
+the 3-D views ``view3d_*.png`` / ``view3d.json`` (trajgen.report.view3d) and ``playback.json``
+(trajgen.report.playback) when present. The page is self-contained (matplotlib PNGs embedded as
+base64 ``data:`` URIs, inline CSS, one inline script: the animated playback; no network) and
+deterministic: figures are drawn with matplotlib's default style and the Agg renderer, PNGs carry
+no metadata, nothing depends on the clock, so the same folder
 gives the same bytes.
 
 Quantities and units:
@@ -796,6 +797,9 @@ def render_html_report(job: Job) -> str:
         parts.append("</section>")
         parts.append(_feasibility_section(job))
         parts.append(_view3d_section(job))
+        from .playback import playback_section
+
+        parts.append(playback_section(job.dir, rep))
         if job.program is not None and len(job.program.t) >= 2:
             vmax = velocity_limits(rep, job.program.names)
             parts.append('<section id="velocities"><h2>Joint velocities by phase</h2>')
