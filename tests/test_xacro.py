@@ -128,3 +128,11 @@ def test_xacro_args_need_a_xacro_file(tmp_path, roughing_cell, roughing_path):
 def test_expand_errors_are_input_errors():
     with pytest.raises(InputError, match="robot.urdf"):
         expand_xacro(ROOT / "cells" / "pa10_roughing.yaml", {}, [])
+
+
+def test_cell_check_on_a_xacro_cell(tmp_path, roughing_cell):
+    cell = _xacro_cell(tmp_path, roughing_cell, {"tool_mesh": True})
+    res = CliRunner().invoke(cli, ["cell", "check", str(cell), "--out", str(tmp_path / "check")],
+                             catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "check" / "cell_check.png").stat().st_size > 30_000
