@@ -109,6 +109,7 @@ def build_setup(req) -> Setup:
         acceleration=rs.acceleration_rad_s2,
         jerk=rs.jerk_rad_s3,
         source=cell.file,
+        xacro_args=rs.xacro_args,
     )
     check_path_for_cell(path, cell, robot.n, req.path)  # frames it can follow, on its workpiece mesh
     tool = build_tool(spec, req.tool_type)

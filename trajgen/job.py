@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,6 +53,7 @@ class JobRequest:
     # build the job in a hidden folder beside ``out`` and swap it in at the end (DESIGN.md §4.3);
     # False when ``out`` is already a private temporary folder (the batch's)
     staged: bool = True
+    on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
 
 
 @dataclass
@@ -145,6 +147,7 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         _finish_failed(out, report, req=req)
         raise
     timings["load"] = time.perf_counter() - t0
+    setup.integrator.on_waypoint = req.on_waypoint
     inputs.update(setup.extra_inputs)
 
     t1 = time.perf_counter()
@@ -161,11 +164,13 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     if req.report_html:
         # the report's feasibility map and 3-D views need the model: computed here, drawn later
         from .report.feasibility import compute_feasibility
+        from .report.playback import write_playback
         from .report.view3d import render_cell_views
 
         t_f = time.perf_counter()
         compute_feasibility(setup, result, out)
         render_cell_views(setup, result, out)
+        write_playback(setup, result, out)  # the waypoints reached; replaced by the program's when ok
         timings["feasibility"] = time.perf_counter() - t_f
 
     def not_converged(failures: list[dict]) -> JobResult:
@@ -209,6 +214,10 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         "krl_max_lines": setup.cell.output.krl_max_lines,
     }
     written = write_programs(traj, out, formats, "program", options)
+    if req.report_html:
+        from .report.playback import write_playback
+
+        write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
     atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
     atomic_write_text(out / "metrics.csv", metrics_text)
     m = report["metrics"]

@@ -9,6 +9,7 @@ import click
 
 from ..job import JobRequest, run_job
 from ..jobfolder import check_output
+from .progress import TerminalBar, WaypointProgress
 
 
 @click.command()
@@ -41,7 +42,13 @@ def run(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
     )
-    res = run_job(req)
+    bar = TerminalBar(sys.stderr, min_interval_s=0.1)
+    if bar.tty:  # a progress bar on a terminal only: cron and Make logs stay clean
+        req.on_waypoint = WaypointProgress(bar)
+    try:
+        res = run_job(req)
+    finally:
+        bar.close()
     if as_json:
         import json
 
