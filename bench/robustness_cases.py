@@ -526,14 +526,19 @@ def _limits_deg(model: RobotModel) -> tuple[list[float], list[float]]:
 
 def generate_cases(out_dir: Path, indices: list[int] | None = None, seed: int = SEED) -> list[Case]:
     """Generate the cases ``indices`` (default: all ``N_CASES``) into ``out_dir``; writes cases.json."""
-    from trajgen.fileio import atomic_write_text
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     idx = list(range(N_CASES)) if indices is None else list(indices)
     cases = [generate_case(i, out_dir, seed) for i in idx]
-    atomic_write_text(out_dir / "cases.json", json.dumps([c.row() for c in cases], indent=1) + "\n")
+    write_manifest(out_dir, cases)
     return cases
+
+
+def write_manifest(out_dir: Path, cases: list[Case]) -> None:
+    """``out_dir/cases.json``: every case's row (what was drawn, where its files are)."""
+    from trajgen.fileio import atomic_write_text
+
+    atomic_write_text(Path(out_dir) / "cases.json", json.dumps([c.row() for c in cases], indent=1) + "\n")
 
 
 if __name__ == "__main__":
