@@ -30,7 +30,8 @@ metrics.csv, and the program when it converged) to debug a failure::
 
 ``--case`` takes several indices (``--case 3 --case 8`` or ``--case 3,8``); with ``--case`` the
 results file is not written unless ``--out`` names one. ``--list`` prints which robot, path kind
-and last each index draws, without running anything.
+and last each index draws, without running anything. ``--objectives joint_limits,clearance,singularity``
+overrides the cell's (default) objectives, for diagnosis only: the suite's figures are at the defaults.
 """
 
 from __future__ import annotations
@@ -87,8 +88,11 @@ def _stretches(failures: list[dict]) -> list[dict]:
     return [{k: f[k] for k in keep if k in f} for f in failures]
 
 
-def run_case(case: rc.Case, root: Path) -> dict:
-    """Run one generated case (job, then verify, then the global-only baseline); the result row."""
+def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> dict:
+    """Run one generated case (job, then verify, then the global-only baseline); the result row.
+
+    ``objectives`` overrides ``optimize.objectives`` (None: the default, as the suite is meant).
+    """
     folder = root / f"case_{case.index:02d}"
     cell, path = root / case.cell, root / case.path
     row = {
@@ -97,7 +101,7 @@ def run_case(case: rc.Case, root: Path) -> dict:
         "tool_rpy_deg": case.tool_rpy_deg, "mount_yaw_deg": case.mount_yaw_deg, "waypoints": case.waypoints,
     }
     t0 = time.perf_counter()
-    req = JobRequest(cell, path, folder / "job", report_html=False, verify=False)
+    req = JobRequest(cell, path, folder / "job", report_html=False, verify=False, objectives=objectives)
     timings: dict[str, float] = {}
     try:
         res = run_job(req)
@@ -120,7 +124,7 @@ def run_case(case: rc.Case, root: Path) -> dict:
     timings["wall"] = time.perf_counter() - t0
     corridor = rep.get("corridor")
     feasible = corridor.get("found") if isinstance(corridor, dict) else None
-    base = global_only(JobRequest(cell, path, folder / "global_only", report_html=False))
+    base = global_only(JobRequest(cell, path, folder / "global_only", report_html=False, objectives=objectives))
     m = rep.get("metrics", {})
     failures = rep.get("failures", [])
     row.update({
@@ -255,11 +259,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", type=Path, help="write the case folders here and keep them (default: a temp folder)")
     ap.add_argument("--out", type=Path, help=f"results file (default {RESULTS.relative_to(ROOT)} for a full run)")
     ap.add_argument("--list", action="store_true", help="print what each case index draws and exit")
+    ap.add_argument("--objectives", help="diagnosis only: override optimize.objectives (comma list, as "
+                    "trajgen run --objectives); the suite's figures are at the default")
     args = ap.parse_args(argv)
     if args.list:
         print(rc.describe_design())
         return 0
     indices = _indices(args.case)
+    objectives = [o for o in args.objectives.split(",") if o] if args.objectives else None
     root = args.keep if args.keep is not None else Path(tempfile.mkdtemp(prefix="trajgen_robustness_"))
     root.mkdir(parents=True, exist_ok=True)
     rows, cases = [], []
@@ -269,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
             case = rc.generate_case(i, root)
             cases.append(case)
             rc.write_manifest(root, cases)
-            row = run_case(case, root)
+            row = run_case(case, root, objectives)
             rows.append(row)
             print(case_line(row), flush=True)
             if indices is not None:
@@ -291,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         from trajgen.fileio import atomic_write_text
 
         dst.parent.mkdir(parents=True, exist_ok=True)
-        out = {**summary, "seed": rc.SEED, "rows": rows}
+        out = {**summary, "seed": rc.SEED, "objectives_override": objectives, "rows": rows}
         atomic_write_text(dst, json.dumps(out, indent=1) + "\n")
         print(f"wrote {dst}")
     return 0
