@@ -7,12 +7,11 @@ job is then checked by ``trajgen verify`` (``trajgen.verify.verify_job``, what t
 Writes ``bench/results/robustness.json``:
 
 * ``cases``, ``converged`` (job status ok), ``verified`` (the written program passes verify);
-* ``feasible``: cases where the global corridor search found a corridor, read from the job's
-  ``report["corridor"]["found"]``; null while the reports carry no ``corridor`` section;
-* ``converged_on_feasible``: converged ∧ feasible over feasible (a fraction; null likewise);
+* ``feasible``: cases where the global corridor search found a corridor: the job's own search
+  (``report["global_search"]["corridor"]["found"]``) when it ran, else the baseline's;
+* ``converged_on_feasible``: converged ∧ feasible over feasible (a fraction);
 * ``global_only_success``: cases where the sampled corridor alone, interpolated, passes verify
-  (the Descartes-like baseline), from :func:`global_only`; null while ``trajgen.corridor`` does
-  not offer it;
+  (the Descartes-like baseline, :func:`global_only`), with its worst margins beside trajgen's;
 * ``timings``: median and 90th percentile of each stage's wall time per job (the keys of
   ``JobResult.timings``, plus ``verify`` and ``wall``);
 * ``by_robot``, ``failure_kinds``, worst margins over the converged jobs, and one row per case
@@ -60,26 +59,30 @@ from trajgen.job import JobRequest, run_job  # noqa: E402
 RESULTS = ROOT / "bench" / "results" / "robustness.json"
 
 
-def global_only(req: JobRequest) -> dict | None:
+def global_only(req: JobRequest) -> dict:
     """The global-only baseline of one case: the sampled corridor alone, interpolated, verified.
 
-    Calls ``trajgen.corridor.global_only(req)``, which is expected to return a mapping with
-    ``ok`` (bool: the interpolated corridor passes ``trajgen verify``; False also when no corridor
-    was found), ``min_joint_margin_deg`` and ``min_clearance_mm`` (None when not measured).
-    Returns None when ``trajgen.corridor`` cannot be imported or has no ``global_only``.
+    The job runs with ``global_search="global_only"`` (:func:`trajgen.plan.plan`): the corridor
+    search, its configurations interpolated linearly in s as the joint motion, the convergence
+    checks at every waypoint, and on success the job's retiming, programs and ``trajgen verify``.
+    ``ok`` is the job's status; ``found`` whether the search found a corridor at all.
     """
     try:
-        from trajgen import corridor
-    except ImportError:
-        return None
-    fn = getattr(corridor, "global_only", None)
-    if fn is None:
-        return None
-    res = dict(fn(req))
+        res = run_job(JobRequest(req.cell, req.path, req.out, report_html=False, objectives=req.objectives,
+                                 global_search="global_only"))
+        rep = res.report
+    except InputError:
+        return {"ok": False, "found": None, "min_joint_margin_deg": None, "min_clearance_mm": None}
+    m = rep.get("metrics", {})
+    found = ((rep.get("global_search") or {}).get("corridor") or {}).get("found")
     return {
-        "ok": bool(res.get("ok", False)),
-        "min_joint_margin_deg": res.get("min_joint_margin_deg"),
-        "min_clearance_mm": res.get("min_clearance_mm"),
+        "ok": res.status == "ok",
+        "found": found,
+        "kinds": sorted({f["kind"] for f in rep.get("failures", [])}),
+        "max_position_error_mm": m.get("max_position_error_mm"),
+        "min_joint_margin_deg": m.get("min_joint_margin_deg"),
+        "min_clearance_mm": m.get("min_clearance_mm"),
+        "seconds": round(res.timings.get("total", 0.0), 3),
     }
 
 
@@ -122,9 +125,11 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
         if not check.ok:
             rep.setdefault("failures", []).extend(check.failures())
     timings["wall"] = time.perf_counter() - t0
-    corridor = rep.get("corridor")
-    feasible = corridor.get("found") if isinstance(corridor, dict) else None
     base = global_only(JobRequest(cell, path, folder / "global_only", report_html=False, objectives=objectives))
+    # feasible: the job's own search when it ran (auto mode runs it only when the local starts
+    # fail), else the baseline's search on the same setup
+    corridor = (rep.get("global_search") or {}).get("corridor")
+    feasible = corridor.get("found") if isinstance(corridor, dict) else base.get("found")
     m = rep.get("metrics", {})
     failures = rep.get("failures", [])
     row.update({

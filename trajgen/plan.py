@@ -29,8 +29,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .corridor import Corridor, search_corridor
-from .integrator import IntegrationResult
+from .integrator import IntegrationResult, WaypointRecord, merge_failures
 
 #: Criticalities at which the objectives take over from the corridor, tried in turn when
 #: following fails (1: only at their thresholds; lower: earlier, with more margin).
@@ -132,6 +134,14 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
         return best
 
+    if mode == "global_only":
+        # the baseline of a planning-graph method: the sampled corridor alone, interpolated
+        c = corridor()
+        if c.found:
+            res = interpolated(integ, setup.poses, setup.s_mm, c)
+            return PlanOutcome(res, c, "global_only", "" if res.converged else "solver", timings)
+        return PlanOutcome(interpolated_home(integ, setup), c, "none", "infeasible", timings)
+
     if mode == "off":
         res = local()
         assert res is not None
@@ -173,6 +183,31 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
     if res.converged:
         return PlanOutcome(res, c, "corridor", "", timings)
     return PlanOutcome(res, c, "none", "solver", timings)
+
+
+def interpolated(integ, poses, s_mm, c: Corridor) -> IntegrationResult:
+    """The corridor alone as the joint motion (linear in s between its configurations), with the
+    convergence checks of every waypoint: what a planning-graph method without the local stage
+    would execute. It meets the path exactly only at the corridor's own waypoints."""
+    t = time.perf_counter()
+    Q = c.interpolate(s_mm)
+    records, raw = [], []
+    for i, (P, q) in enumerate(zip(poses, Q, strict=True)):
+        if integ.on_target is not None:
+            integ.on_target(P)
+        ev = integ.task.evaluate(q, P)
+        rec = WaypointRecord(i, float(s_mm[i]), q.copy(), ev.position_error, ev.orientation_error, 0,
+                             integ.measure(q, ev), "", False)
+        records.append(rec)
+        raw += integ.waypoint_failures(rec, Q[i - 1] if i else None, q)
+    return IntegrationResult(Q, records, merge_failures(raw), 0, time.perf_counter() - t, Q[0].copy(), [])
+
+
+def interpolated_home(integ, setup) -> IntegrationResult:
+    """No corridor: home held at every waypoint (only for the metrics of a failed baseline)."""
+    q = np.concatenate([setup.robot.home, setup.tool.neutral()])
+    c = Corridor(True, [0], np.array([0.0]), q[None, :], [])
+    return interpolated(integ, setup.poses, setup.s_mm, c)
 
 
 def _fewer_failures(a: IntegrationResult, b: IntegrationResult) -> bool:

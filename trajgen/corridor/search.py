@@ -63,6 +63,7 @@ class CorridorSettings:
     margin_weight: float = 1.0  # node cost per criticality²
     virtual_weight: float = 0.05  # edge cost weight of the virtual joints (robot joints 1)
     max_robot_reach: float = math.radians(45.0)  # per-joint motion between layers at most
+    virtual_rate: float = math.radians(10.0)  # per waypoint between layers, angular virtual joints
     edge_check: float = math.radians(8.0)  # longer edges are validated by subdivision
     rounds: int = 60  # lazy clearance rounds before every remaining sample is checked
     seed: int = 20101  # random starts (fixed: the search is deterministic)
@@ -164,11 +165,15 @@ def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ..
                 cnt = max(1, st.grid_lengths) if span > 0 else 1
             else:
                 full = span >= 2 * math.pi - 1e-9
-                cnt = max(1, math.ceil(span / step - 1e-9) + (0 if full else 1))
                 if full:
-                    axes.append(lo + span * np.arange(cnt) / cnt)
-                    steps.append(span / cnt)
+                    # a free roll of a turn or more: one revolution about mid-range is every
+                    # contact there is (the continuation carries the value past ±π)
+                    cnt = max(1, math.ceil(2 * math.pi / step - 1e-9))
+                    mid = 0.5 * (lo + hi)
+                    axes.append(mid - math.pi + 2 * math.pi * np.arange(cnt) / cnt)
+                    steps.append(2 * math.pi / cnt)
                     continue
+                cnt = max(1, math.ceil(span / step - 1e-9) + 1)
             axes.append(np.linspace(lo, hi, cnt) if cnt > 1 else np.array([0.5 * (lo + hi)]))
             steps.append(span / (cnt - 1) if cnt > 1 else span)
         cells = np.array(np.meshgrid(*axes, indexing="ij")).reshape(nv, -1).T
@@ -403,7 +408,11 @@ class CorridorSearch:
             k = wps[li + 1] - wps[li]
             # at least what the cell allows between two waypoints (a raster's pass end may turn the
             # wrist by tens of degrees there), at most max_robot_reach beyond that
-            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach))), 2.01 * steps + 1e-9])
+            # virtual joints carry no motor: two grid steps, plus what the integrator's steps can
+            # turn them over the waypoints between the layers (a brush's free roll absorbs a
+            # raster's 180° turn at a pass end)
+            rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
+            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach))), rv])
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
         E = layer_edges(self._layers(samples, wps), reach, weight)
@@ -446,9 +455,14 @@ class CorridorSearch:
         live = [t for t in range(len(tracks)) if row[t].solved and misses[t] == 0]
         if not live:
             seeds = [np.clip(qr, rob.lower, rob.upper) for qr in starts]
+        tries_from_starts = 0
         for t in range(len(tracks)):
             if misses[t] < st.track_misses:
                 continue
+            if not live:
+                if tries_from_starts >= 3:
+                    break  # the starts found nothing here for three tracks: not at this layer
+                tries_from_starts += 1
             c = tracks[t][0]
             if live:
                 near = min(live, key=lambda k: (float(np.abs(cells[tracks[k][0]] - cells[c]).sum()), k))
