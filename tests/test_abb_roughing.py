@@ -66,10 +66,22 @@ def test_head_converges_with_all_objectives(tmp_path, head):
 
 
 def test_head_runs_into_the_grinding_machine_without_the_clearance_objective(tmp_path, head):
-    res = run_job(JobRequest(CELL, head, tmp_path / "job", report_html=False, objectives=["joint_limits"]))
+    """The local method alone (global search off) with joint limits only collides with the machine."""
+    res = run_job(JobRequest(CELL, head, tmp_path / "job", report_html=False, objectives=["joint_limits"],
+                             global_search="off"))
     assert res.exit_code == 3 and res.status == "not_converged"
     hits = [f for f in res.report["failures"] if f["kind"] == "collision"]
     assert hits, res.report["failures"]
     assert any("workpiece" in f["where"] and any(ob in f["where"] for ob in MACHINE) for f in hits)
     assert all(f["value"] < 5.0 for f in hits)
     assert not (tmp_path / "job" / "program.csv").exists()
+    assert res.report["global_search"]["diagnosis"] == "unsearched"
+
+
+def test_the_corridor_keeps_it_clear_even_without_the_clearance_objective(tmp_path, head):
+    """The same job with the global stage: the corridor was chosen clear of the machine, and
+    following it keeps the last out of the machine although clearance is only monitored."""
+    res = run_job(JobRequest(CELL, head, tmp_path / "job", report_html=False, objectives=["joint_limits"]))
+    assert res.status == "ok", res.report.get("failures")
+    assert res.report["global_search"]["stage"] == "corridor"
+    assert res.report["metrics"]["min_clearance_mm"] >= 5.0

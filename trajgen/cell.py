@@ -170,7 +170,9 @@ class OptimizeSpec:
     """Redundancy-resolution settings (DESIGN.md §3), SI."""
 
     strategy: str = "most_critical"
-    objectives: list[str] = field(default_factory=lambda: ["joint_limits"])
+    # all three by default: a cell written from scratch needs the clearance objective (a shoe next to a
+    # grinder) and the singularity one (a wrist near its singularity) as much as the joint limits
+    objectives: list[str] = field(default_factory=lambda: ["joint_limits", "clearance", "singularity"])
     weights: dict[str, float] = field(default_factory=dict)
     # the numeric settings' bounds and defaults are declared once, in OPTIMIZE_SETTINGS
     joint_limit_margin: float = _si("joint_limit_margin_deg")
@@ -761,7 +763,8 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     o.strategy = s.string(
         "strategy", required=False, default=o.strategy, choices=("most_critical", "weighted")
     )
-    o.objectives = s.string_list("objectives", required=False, choices=OBJECTIVES) or o.objectives
+    listed = s.string_list("objectives", required=False, choices=OBJECTIVES)
+    o.objectives = listed if listed is not None else o.objectives  # [] is "none"
     w = s.section("weights", required=False)
     if w is not None:
         w.allow(*OBJECTIVES)

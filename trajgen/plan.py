@@ -8,7 +8,8 @@ exists. How they combine is ``optimize.global_search``:
 
 ``auto`` (default)
     The local stage from its starts (home, the flange-roll seeds). If it converges, that is
-    the result and the global stage costs nothing. If not, the corridor search runs: with a
+    the result and the global stage costs nothing. If not, the starts again with the null-space
+    gain × 4 and × 8 on the whole path, then the corridor search: with a
     corridor, the local stage starts on it and follows it (the corridor as its lowest-priority
     task), with automatic recovery on failing stretches. Without one, the local stage runs once
     more with automatic recovery (the search is sampled, not a proof); if that fails too, the
@@ -21,7 +22,8 @@ exists. How they combine is ``optimize.global_search``:
 
 The verdict ``diagnosis`` separates the two ways of failing: ``infeasible`` (no corridor:
 move the tool, change the grip or the mount) and ``solver`` (a corridor exists but the local
-stage did not converge on it: retry with other settings, or report a defect).
+stage did not converge on it: retry with other settings, or report a defect); ``unsearched``
+when the global stage was off.
 """
 
 from __future__ import annotations
@@ -48,8 +50,8 @@ class PlanOutcome:
 
     result: IntegrationResult
     corridor: Corridor | None
-    stage: str  # local | recovered | corridor | none
-    diagnosis: str  # "" (converged) | infeasible | solver
+    stage: str  # local | recovered | corridor | global_only | none
+    diagnosis: str  # "" (converged) | infeasible | solver | unsearched (global_search off)
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -112,27 +114,31 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return best
 
     def recover() -> IntegrationResult:
-        """The local stage from home with automatic recovery; failing that, the whole path again
-        with each of :data:`WHOLE_PATH_GAINS` times the null-space gain (a light virtual joint
-        that drifts along the whole path needs the stronger gain from the start, not only on
-        the stretch where it fails). The first converged run, else the best diagnosis."""
+        """The local stage from home with automatic recovery (the whole path: a diagnosis)."""
         t = time.perf_counter()
-        best = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+        res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
+        timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
+        return res
+
+    def stronger() -> IntegrationResult | None:
+        """The local starts again with each of :data:`WHOLE_PATH_GAINS` times the null-space gain
+        (a light virtual joint that drifts along the whole path needs the stronger gain from the
+        start, not only where it fails); each start stops at its first failure. The first run
+        that converges, else None."""
+        t = time.perf_counter()
         saved = integ.settings.null_gain
         try:
             for g in WHOLE_PATH_GAINS:
-                if best.converged:
-                    break
                 integ.settings.null_gain = saved * g
-                res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
-                res.adaptations.insert(0, {"waypoint": 0, "s_mm": 0.0, "event": "recover",
-                                           "cause": "whole path", "settings": {"null_gain": g}})
-                if res.converged or _fewer_failures(res, best):
-                    best = res
+                res = local(finish_failed=False)
+                if res is not None:
+                    res.adaptations.insert(0, {"waypoint": 0, "s_mm": 0.0, "event": "recover",
+                                               "cause": "whole path", "settings": {"null_gain": g}})
+                    return res
         finally:
             integ.settings.null_gain = saved
-        timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
-        return best
+            timings["stronger"] = timings.get("stronger", 0.0) + time.perf_counter() - t
+        return None
 
     if mode == "global_only":
         # the baseline of a planning-graph method: the sampled corridor alone, interpolated
@@ -143,14 +149,15 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return PlanOutcome(interpolated_home(integ, setup), c, "none", "infeasible", timings)
 
     if mode == "off":
-        res = local()
-        assert res is not None
-        if res.converged:
-            return PlanOutcome(res, None, "local", "", timings)
+        quick = local(finish_failed=False)
+        if quick is not None:
+            return PlanOutcome(quick, None, "local", "", timings)
+        strong = stronger()
+        if strong is not None:
+            return PlanOutcome(strong, None, "recovered", "", timings)
         rec = recover()
-        best = rec if _fewer_failures(rec, res) else res
-        return PlanOutcome(best, None, "recovered" if rec.converged else "none", "" if best.converged else "solver",
-                           timings)
+        return PlanOutcome(rec, None, "recovered" if rec.converged else "none",
+                           "" if rec.converged else "unsearched", timings)
 
     if mode == "always":
         c = corridor()
@@ -167,10 +174,14 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         best = res if _fewer_failures(res, loc) else loc
         return PlanOutcome(best, c, "none", "solver", timings)
 
-    # auto: the local stage's starts (stopping at their first failure), then the corridor
+    # auto: the local stage's starts (stopping at their first failure), a stronger null-space
+    # gain on the whole path, then the corridor
     quick = local(finish_failed=False)
     if quick is not None:
         return PlanOutcome(quick, None, "local", "", timings)
+    strong = stronger()
+    if strong is not None:
+        return PlanOutcome(strong, None, "recovered", "", timings)
     c = corridor()
     if not c.found:
         # the search is sampled: before calling the job infeasible, the local stage gets its
