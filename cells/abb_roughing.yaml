@@ -65,17 +65,10 @@ process:
   feed_speed_mm_s: 40
 optimize:
   strategy: most_critical
-  # a stronger null-space step than the default 1: with two redundant degrees of freedom only, the
-  # clearance push at gain 1 lets the last reach about 5 mm into the hood top. Gains 3 / 4 / 5 / 6
-  # converge with min clearance 12 / 18 / 21 / 25 mm; the larger the gain, the harder the push
-  # where the forepart enters the hood's influence zone (waypoint ~26: joint 4 steps 3.6 deg at 4,
-  # 4.8 deg at 5), and at 8 it breaks the 5 deg/waypoint step check there
-  null_gain: 4
-  # the closed-loop corrections at a waypoint take the null step only as often as there were
-  # sub-steps to it (later ones only past a threshold): with the strong gain, a waypoint that
-  # needs several corrections otherwise gets several null steps at once (the boot last's joint 4
-  # jumped 5.5 deg at waypoint 26, where the hood's zone starts; with this it converges)
-  correction_null_steps: sub_steps
+  # no hand-set null_gain / correction_null_steps (this cell once needed null_gain: 4 and
+  # correction_null_steps: sub_steps): at gain 1 the local stage lets the last reach into the hood
+  # top, and the global stage (trajgen.plan: corridor search and following, automatic recovery)
+  # keeps it clear at the defaults (docs/optimisation.md)
   objectives: [joint_limits, clearance, singularity]
   # as the PA-10 cell: a wide band keeps the flange roll (joint 6) away from its limits
   joint_limit_margin_deg: 30
