@@ -127,7 +127,11 @@ def test_summary_skip_and_rerun_of_exactly_the_changed_job(tmp_path, data):
     assert [r["id"] for r in rows] == ["a", "b45", "far", "bad"]
     by = {r["id"]: r for r in rows}
     assert by["a"]["status"] == "ok" and by["b45"]["status"] == "ok"
-    assert by["far"]["status"] == "not_converged" and "joint_limit" in by["far"]["kind"].split(";")
+    # the disc's phi range excludes the contact: the global search finds no corridor (infeasible)
+    assert by["far"]["status"] == "not_converged" and "infeasible" in by["far"]["kind"].split(";")
+    far_rep = json.loads((out / "far" / "report.json").read_text())
+    assert far_rep["global_search"]["diagnosis"] == "infeasible"
+    assert {f["limiting"] for f in far_rep["failures"]} <= {"joint_limit", "collision", "singularity", "unreachable"}
     assert by["bad"]["status"] == "error" and by["bad"]["kind"] == "input"
     assert "repeated point" in by["bad"]["message"]
     assert summary["counts"] == {"ok": 2, "not_converged": 1, "error": 1, "skipped": 0}
@@ -202,7 +206,7 @@ def test_all_ok_exit_0_and_not_converged_exit_3(tmp_path, data):
     res = CliRunner().invoke(cli, ["batch", str(nc), "--out", str(out), "-j", "1", "--no-report"])
     assert res.exit_code == 3, res.output
     far_line = next(ln for ln in res.stderr.splitlines() if "far: not_converged (" in ln)
-    assert "a: skipped" in res.stderr and "joint_limit" in far_line
+    assert "a: skipped" in res.stderr and "infeasible" in far_line
     assert "\r" not in res.stderr  # not a TTY: plain lines, no progress bar
 
 

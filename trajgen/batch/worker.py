@@ -103,7 +103,8 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     other file references (URDF, package folders, tool and obstacle meshes) are made absolute
     (they were relative to the original cell's folder).
     """
-    if job.last is None:
+    graded = job.size is not None and job.size != job.from_size
+    if job.last is None and not graded:
         return job.cell
     import yaml
 
@@ -130,9 +131,18 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         if isinstance(item, dict) and "mesh" in item:
             item["mesh"] = absolute(item["mesh"])
     last = job.last
+    scale = 1.0
+    if last is None:
+        # a graded path on the cell's own last: the mesh is graded with it, or the path would lie
+        # off its workpiece (and collisions would be checked against the wrong size)
+        wp_mesh = data["workpiece"].get("mesh")
+        if not isinstance(wp_mesh, str):
+            return job.cell
+        last = (base / wp_mesh).resolve()
+        scale = 1000.0 if data["workpiece"].get("mesh_units") == "m" else 1.0
     if job.mesh is not None and job.last == job.mesh and (folder / ALIGNED_LAST).is_file():
         last = folder / ALIGNED_LAST  # the path was derived on the aligned mesh
-    if job.size is not None and job.size != job.from_size:
+    if graded:
         import trimesh
 
         from ..cad.grading import grade_mesh
@@ -142,9 +152,11 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
             mesh = trimesh.load(last, force="mesh")
         except Exception as exc:  # trimesh raises many kinds on a bad file
             raise InputError(f"cannot load the last mesh: {exc}", last) from None
-        graded = grade_mesh(mesh, job.from_size, job.size, job.system)
+        if scale != 1.0:
+            mesh.apply_scale(scale)
+        graded_mesh = grade_mesh(mesh, job.from_size, job.size, job.system)
         last = folder / "last.stl"
-        atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded))
+        atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded_mesh))
     # relative to the copy: the folder is renamed into place after the run
     data["workpiece"]["mesh"] = last.name if last.parent == folder else str(last)
     data["workpiece"]["mesh_units"] = "mm"
@@ -154,7 +166,8 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         graded_note = ", moved into the last frame"
     elif last != job.last:
         graded_note = f", graded {job.system.upper()} {job.from_size:g} -> {job.size:g}"
-    note = f"# {job.cell.name} with the job's own last as workpiece.mesh ({job.last.name}{graded_note})\n"
+    src_name = job.last.name if job.last is not None else "the cell's own last"
+    note = f"# {job.cell.name} with the job's own last as workpiece.mesh ({src_name}{graded_note})\n"
     atomic_write_text(out, note + yaml.safe_dump(data, sort_keys=False))
     return out
 
