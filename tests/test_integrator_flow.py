@@ -60,9 +60,25 @@ def test_when_no_start_converges_the_fewest_failures_are_kept(tmp_path):
 
 @pytest.mark.parametrize("rows", [2, 3])
 def test_tiny_paths(tmp_path, rows):
+    """A path of 2 or 3 waypoints converges to real solutions: the contact task error recomputed
+    from each configuration is within the tolerances, the joints inside their limits, the steps
+    within max_joint_step and every monitored margin met."""
     s = setup_for(tmp_path, rows)
     res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
     assert res.q.shape == (rows, s.integrator.dof) and len(res.records) == rows
+    assert res.converged and res.failures == []
+    st = s.integrator.settings
+    n = s.robot.n
+    for i, (q, pose, rec) in enumerate(zip(res.q, s.poses, res.records, strict=True)):
+        ev = s.task.evaluate(q, pose)  # recomputed, not the integrator's record
+        assert ev.position_error <= st.tol_position and ev.orientation_error <= st.tol_orientation, i
+        assert abs(ev.position_error - rec.position_error) < 1e-9 and rec.index == i
+        assert np.all(q[:n] >= s.robot.lower) and np.all(q[:n] <= s.robot.upper)
+        assert np.all(q[n:] >= s.tool.lower - 1e-12) and np.all(q[n:] <= s.tool.upper + 1e-12)
+        met = [m.margin >= m.threshold and m.criticality < 1 for m in rec.margins.values()]
+        assert met and all(met), rec.margins
+    assert np.abs(np.diff(res.q[:, :n], axis=0)).max() <= st.max_joint_step
+    np.testing.assert_allclose([r.s_mm for r in res.records], s.s_mm)
 
 
 def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
