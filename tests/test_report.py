@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html as html_lib
 import json
 import math
 import re
@@ -20,7 +21,7 @@ from trajgen.errors import InputError
 from trajgen.report import write_batch_index, write_html_report
 from trajgen.report.html import read_program
 
-from .conftest import CELLS, ROOT, SAMPLES, head_of_path, write_cell_variant
+from .conftest import CELLS, SAMPLES, head_of_path, write_cell_variant
 
 CELL = CELLS / "pa10_roughing.yaml"
 PATH = SAMPLES / "reference_last" / "roughing.csv"
@@ -233,22 +234,75 @@ def test_batch_index(jobs, tmp_path):
     assert write_batch_index(batch).read_bytes() == first
 
 
+_PROBE = """<script>window.addEventListener('load', function () {
+  var out = {text: document.body.innerText, figures: []};
+  document.querySelectorAll('figure img').forEach(function (im) {
+    var r = im.getBoundingClientRect();
+    out.figures.push({alt: im.alt, x: r.left + window.scrollX, y: r.top + window.scrollY, w: r.width, h: r.height,
+                      loaded: im.complete && im.naturalWidth > 0});
+  });
+  var pre = document.createElement('pre'); pre.id = '__probe'; pre.textContent = JSON.stringify(out);
+  document.body.appendChild(pre);
+});</script>"""
+
+
+def _chromium(args: list[str], profile) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--hide-scrollbars", f"--user-data-dir={profile}", "--window-size=1100,3000", *args],
+        check=True, timeout=120, capture_output=True, text=True,
+    )
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
 def test_reports_render_in_headless_chromium(jobs, tmp_path):
-    art = ROOT / "test-artifacts"
-    art.mkdir(exist_ok=True)
+    """Chromium renders each report: the page's text holds the status and the summary, every
+    figure's image loads, and the screenshot shows the plots (pixels that differ from a blank
+    page inside each figure's box). Everything is written under tmp_path."""
+    from PIL import Image
+
+    expect = {"ok": ("status\tok", "Summary", "Along the path"),
+              "nc": ("status\tnot_converged", "Failures", "Summary")}
     for key in ("ok", "nc"):
         page = write_html_report(jobs[key])
-        shot = art / f"report_{key}.png"
-        if shot.exists():
-            shot.unlink()
-        subprocess.run(
-            ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-             f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1100,3000",
-             f"--screenshot={shot}", page.resolve().as_uri()],
-            check=True, timeout=120, capture_output=True,
-        )
-        assert shot.is_file() and _png_size(shot.read_bytes())[0] == 1100
+        # the same page, with a probe that writes the text and the figures' boxes into the DOM
+        probe = tmp_path / f"probe_{key}.html"
+        probe.write_text(page.read_text().replace("</body>", _PROBE + "</body>"))
+        dom = _chromium(["--dump-dom", probe.as_uri()], tmp_path / "profile").stdout
+        found = re.search(r'<pre id="__probe">(.*?)</pre>', dom, re.S)
+        assert found, dom[:500]
+        info = json.loads(html_lib.unescape(found.group(1)))
+        text = info["text"]
+        for word in expect[key]:
+            assert word.lower() in text.lower(), (key, word)
+        rep = json.loads((jobs[key] / "report.json").read_text())
+        assert str(rep["metrics"]["waypoints"]) in text
+        assert "Traceback" not in text
+        figures = [f for f in info["figures"] if f["w"] > 100 and f["h"] > 100]
+        assert len(figures) >= (3 if key == "ok" else 1), info["figures"]
+        assert all(f["loaded"] for f in info["figures"]), info["figures"]
+
+        shot = tmp_path / f"report_{key}.png"
+        _chromium([f"--screenshot={shot}", page.resolve().as_uri()], tmp_path / "profile")
+        img = Image.open(shot).convert("RGB")
+        assert img.size[0] == 1100
+        pix = np.asarray(img, dtype=np.int16)
+        background = np.median(pix.reshape(-1, 3), axis=0)
+        seen = 0
+        for f in figures:
+            x0, y0 = int(f["x"]), int(f["y"])
+            x1, y1 = min(int(f["x"] + f["w"]), pix.shape[1]), min(int(f["y"] + f["h"]), pix.shape[0])
+            if y0 >= pix.shape[0] - 50:
+                continue  # below the 3000-px window: not in the screenshot
+            crop = pix[y0:y1, x0:x1]
+            differs = np.abs(crop - background).max(axis=2) > 40
+            assert differs.mean() > 0.01, (key, f["alt"], float(differs.mean()))
+            assert len(np.unique(crop.reshape(-1, 3), axis=0)) > 20, (key, f["alt"])  # drawn, not a flat box
+            seen += 1
+        assert seen >= 1
+        # a blank page would not pass: the text area above the figures holds dark glyphs too
+        top = pix[: max(int(min(f["y"] for f in figures)), 60)]
+        assert (np.abs(top - background).max(axis=2) > 100).mean() > 0.002
 
 
 @pytest.mark.skipif(shutil.which("node") is None, reason="node is not installed")
