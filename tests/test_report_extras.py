@@ -29,7 +29,7 @@ from trajgen.report.feasibility import (
 from trajgen.report.html import read_table
 from trajgen.report.view3d import VIEW_FILES, render_cell_views
 
-from .conftest import CELLS, ROOT, SAMPLES, head_of_path, write_cell_variant
+from .conftest import CELLS, SAMPLES, head_of_path, write_cell_variant
 
 CELL = CELLS / "pa10_roughing.yaml"
 PATH = SAMPLES / "reference_last" / "roughing.csv"
@@ -193,12 +193,9 @@ def test_report_without_map_says_so(jobs, tmp_path):
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed")
 def test_reports_render_in_headless_chromium(jobs, tmp_path):
-    art = ROOT / "test-artifacts"
-    art.mkdir(exist_ok=True)
     for name in ("ok", "nc"):
         page = jobs[name]["out"] / "report.html"
-        shot = art / f"report_{name}.png"
-        shot.unlink(missing_ok=True)
+        shot = tmp_path / f"report_{name}.png"  # not into the repository
         cmd = [
             "chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
             "--disable-component-update", "--no-first-run", f"--user-data-dir={tmp_path / name}",
