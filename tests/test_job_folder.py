@@ -231,3 +231,21 @@ def test_a_target_holding_a_folder_is_refused(tmp_path):
     res = CliRunner().invoke(cli, ["run", str(CELL), str(DEMO_PATH), "--out", str(out), "--no-report"])
     assert res.exit_code == 2 and "holds a folder (sub)" in res.stderr
     assert (out / "sub").is_dir() and _leftovers(tmp_path) == []
+
+
+def test_full_disk_while_writing_an_input_errors_report_keeps_the_old_job(old_job, tmp_path, monkeypatch):
+    old = _snapshot(old_job)
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        if "report.json" in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_fsync(fd)
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("# trajgen-path 1\nx,y,z\n1,2,3\n")
+    monkeypatch.setattr(os, "fsync", fsync)
+    res = CliRunner().invoke(cli, ["run", str(CELL), str(bad), "--out", str(old_job), "--no-report"])
+    assert res.exit_code == 2 and "No space left on device" in res.stderr, res.output
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert _snapshot(old_job) == old and _leftovers(old_job.parent) == []

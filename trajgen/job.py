@@ -83,7 +83,11 @@ def run_job(req: JobRequest) -> JobResult:
         stage.discard()
         raise
     except InputError as exc:
-        _ensure_error_report(folder, req, exc)
+        try:
+            _ensure_error_report(folder, req, exc)
+        except OSError as err:  # not even the error's report fits: keep the old job
+            stage.discard()
+            raise output_error(err, stage.final) from None
         stage.commit()  # the error's report.json is this run's job
         raise
     except OSError as exc:
