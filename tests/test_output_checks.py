@@ -146,3 +146,30 @@ def test_a_new_nested_output_is_accepted(tmp_path):
     res = CliRunner().invoke(cli, ["path", "roughing", str(MESH), "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert out.is_file() and not list(tmp_path.rglob(".trajgen-probe-*"))
+
+
+@pytest.mark.parametrize("cmd", ["run", "path raster"])
+def test_an_immutable_folder_is_refused(tmp_path, cmd):
+    imm = tmp_path / "imm"
+    imm.mkdir()
+    if subprocess.run(["chattr", "+i", str(imm)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here (needs root and a filesystem with the flag)")
+    try:
+        name = "job" if cmd == "run" else "out.csv"
+        res, dt = _invoke(_commands(str(imm / name))[cmd])
+        _assert_refused(res, dt, "cannot write in", "Operation not permitted")
+    finally:
+        subprocess.run(["chattr", "-i", str(imm)], check=False)
+
+
+def test_an_existing_job_folder_in_an_immutable_parent_is_refused(tmp_path):
+    """Replacing a job folder renames it in its parent: the parent must be writable, not the folder."""
+    parent = tmp_path / "jobs"
+    (parent / "job").mkdir(parents=True)
+    if subprocess.run(["chattr", "+i", str(parent)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here (needs root and a filesystem with the flag)")
+    try:
+        res, dt = _invoke(_commands(str(parent / "job"))["run"])
+        _assert_refused(res, dt, "cannot write in", str(parent))
+    finally:
+        subprocess.run(["chattr", "-i", str(parent)], check=False)
