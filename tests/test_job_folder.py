@@ -249,3 +249,11 @@ def test_full_disk_while_writing_an_input_errors_report_keeps_the_old_job(old_jo
     assert res.exit_code == 2 and "No space left on device" in res.stderr, res.output
     assert len(res.stderr.strip().splitlines()) == 1
     assert _snapshot(old_job) == old and _leftovers(old_job.parent) == []
+
+
+def test_report_html_names_the_job_not_its_temporary_folder(tmp_path):
+    short = head_of_path(tmp_path, DEMO_PATH, 6)
+    res = run_job(JobRequest(CELL, short, tmp_path / "rough_42", formats=["csv"]))
+    assert res.status == "ok"
+    text = (tmp_path / "rough_42" / "report.html").read_text()
+    assert "<title>trajgen job rough_42</title>" in text and TMP_MARK not in text

@@ -49,6 +49,7 @@ class JobRequest:
     # build the job in a hidden folder beside ``out`` and swap it in at the end (DESIGN.md §4.3);
     # False when ``out`` is already a private temporary folder (the batch's)
     staged: bool = True
+    name: str | None = None  # the job's name in report.html (default: the name of ``out``)
 
 
 @dataclass
@@ -454,7 +455,7 @@ def _html(out: Path, req: JobRequest) -> None:
         return
     from .report.html import write_html_report
 
-    write_html_report(out)
+    write_html_report(out, name=req.name or Path(req.out).name)  # ``out`` may be the temporary folder
 
 
 def _dump(report: dict) -> str:

@@ -162,7 +162,7 @@ def execute(job: BatchJob, folder: Path, key: str, inputs: dict) -> dict:
         stage = "run"
         html = bool(inputs.get("options", {}).get("report_html", True))
         res = run_job(JobRequest(cell=cell, path=path, out=folder, tool=job.tool, formats=job.formats,
-                                 report_html=html, staged=False))  # folder: already our temporary one
+                                 report_html=html, staged=False, name=job.id))  # folder: our temporary one
         rec["status"] = res.status
         rec["message"] = res.message
         rec["kind"] = ";".join(sorted({f.get("kind", "?") for f in res.report.get("failures", [])}))

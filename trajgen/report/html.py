@@ -204,6 +204,7 @@ class Job:
     metrics: Table | None
     waypoints: Table | None
     program: Program | None
+    name: str | None = None  # the job's name in the title (default: the folder's name)
 
     @property
     def virtual_joints(self) -> list[str]:
@@ -693,7 +694,7 @@ def render_html_report(job: Job) -> str:
     rep = job.report
     status = str(rep.get("status", "?"))
     m = rep.get("metrics") or {}
-    title = f"trajgen job {job.dir.name}"
+    title = f"trajgen job {job.name or job.dir.name}"
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -900,12 +901,15 @@ def _view3d_section(job: Job) -> str:
     return "\n".join(out)
 
 
-def write_html_report(job_dir: Path) -> Path:
+def write_html_report(job_dir: Path, name: str | None = None) -> Path:
     """Write ``job_dir/report.html`` (atomically) from the job folder's files; return its path.
 
-    Raises InputError when report.json is missing or a file of the folder is malformed.
+    ``name``: the job's name in the title when the folder's is not (a job being written in a
+    temporary folder). Raises InputError when report.json is missing or a file of the folder
+    is malformed.
     """
     job = load_job(Path(job_dir))
+    job.name = name
     out = Path(job_dir) / "report.html"
     atomic_write_text(out, render_html_report(job))
     return out
