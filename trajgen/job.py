@@ -54,6 +54,7 @@ class JobRequest:
     # False when ``out`` is already a private temporary folder (the batch's)
     staged: bool = True
     on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
+    name: str | None = None  # the job's name in report.html (default: the name of ``out``)
 
 
 @dataclass
@@ -88,7 +89,11 @@ def run_job(req: JobRequest) -> JobResult:
         stage.discard()
         raise
     except InputError as exc:
-        _ensure_error_report(folder, req, exc)
+        try:
+            _ensure_error_report(folder, req, exc)
+        except OSError as err:  # not even the error's report fits: keep the old job
+            stage.discard()
+            raise output_error(err, stage.final) from None
         stage.commit()  # the error's report.json is this run's job
         raise
     except OSError as exc:
@@ -463,7 +468,7 @@ def _html(out: Path, req: JobRequest) -> None:
         return
     from .report.html import write_html_report
 
-    write_html_report(out)
+    write_html_report(out, name=req.name or Path(req.out).name)  # ``out`` may be the temporary folder
 
 
 def _dump(report: dict) -> str:
