@@ -97,9 +97,11 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         return job.cell
     import yaml
 
+    from ..cell import read_yaml
+
     try:
-        data = yaml.safe_load(job.cell.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = read_yaml(job.cell)  # bounded: an alias bomb is refused here, not expanded by the dump below
+    except InputError:
         return job.cell  # run_job reports the bad cell with its line
     if not isinstance(data, dict) or not isinstance(data.get("workpiece"), dict):
         return job.cell
