@@ -451,3 +451,26 @@ def test_limits_doc_lists_every_bound():
         elif name.startswith(("MAX_", "MIN_")):
             assert any(f in doc for f in _forms(v)), name
     assert "docs/limits.md" in (ROOT / "README.md").read_text()
+
+
+@pytest.mark.parametrize("hostile", ["bomb", "deep"])
+def test_batch_cell_copy_reads_with_the_bounded_loader(tmp_path, hostile):
+    """The batch copies a cell to swap in the job's own last: it reads the cell with the bounded
+    loader too, so an alias bomb or a 100,000-level nesting (a RecursionError in yaml.safe_load)
+    makes no copy; the job then reports the original cell with its line."""
+    text = (CELLS / "pa10_roughing.yaml").read_text()
+    cell = tmp_path / "hostile.yaml"
+    value = _laughs(8) if hostile == "bomb" else "[" * 100_000 + "]" * 100_000
+    cell.write_text(re.sub(r"^name:.*$", f"name: {value}", text, count=1, flags=re.M))
+    code = (
+        "import sys; from pathlib import Path\n"
+        "from trajgen.batch.manifest import BatchJob\n"
+        "from trajgen.batch.worker import prepare_cell\n"
+        f"job = BatchJob('j', Path({str(cell)!r}), last=Path({str(SAMPLES / 'reference_last' / 'last.stl')!r}))\n"
+        f"print(prepare_cell(job, Path({str(tmp_path)!r})))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=_limit,
+                         timeout=TIME_LIMIT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == str(cell)  # the original, for run_job to report with its line
+    assert not (tmp_path / "cell.yaml").exists()

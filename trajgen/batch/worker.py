@@ -100,7 +100,7 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     from ..cell import read_yaml
 
     try:
-        data = read_yaml(job.cell)  # bounded: an alias bomb is refused here, not expanded by the dump below
+        data = read_yaml(job.cell)  # bounded in size, depth and aliases (docs/limits.md)
     except InputError:
         return job.cell  # run_job reports the bad cell with its line
     if not isinstance(data, dict) or not isinstance(data.get("workpiece"), dict):
