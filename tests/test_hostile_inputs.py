@@ -474,3 +474,20 @@ def test_batch_cell_copy_reads_with_the_bounded_loader(tmp_path, hostile):
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == str(cell)  # the original, for run_job to report with its line
     assert not (tmp_path / "cell.yaml").exists()
+
+
+def test_urdf_velocity_limit_out_of_range_names_the_cell_key(tmp_path, roughing_cell, roughing_path):
+    """Without velocity_limits_deg_s in the cell the URDF's are used: they must be in range too."""
+    urdf = tmp_path / "pa10_fast.urdf"
+    src = CELLS / "robots" / "pa10.urdf"
+    urdf.write_text(re.sub(r'velocity="[^"]*"', 'velocity="1e300"', src.read_text()))
+
+    def edit(d):
+        d["robot"]["urdf"] = str(urdf)
+        for k in ("velocity_limits_deg_s", "acceleration_limits_deg_s2", "jerk_limits_deg_s3"):
+            d["robot"].pop(k, None)
+
+    cell = write_cell_variant(tmp_path, roughing_cell, edit)
+    code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
+    assert_one_line_error(code, out, cell.name, "key 'robot.velocity_limits_deg_s'")
+    assert "the URDF's limits" in out

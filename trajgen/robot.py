@@ -10,6 +10,7 @@ Jacobians returned here are 6 × n with rows (v, ω):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError
+from .limits import VELOCITY_DEG_S
 
 
 @dataclass
@@ -249,7 +251,7 @@ def load_robot(
             src,
             "robot.urdf",
         )
-    vel = _limit_vector(velocity, np.array(model.velocityLimit), n, src, "velocity_limits_deg_s")
+    vel = _limit_vector(velocity, np.array(model.velocityLimit), n, src, "velocity_limits_deg_s", VELOCITY_DEG_S)
     # URDFs carry no acceleration limits: default to reaching full speed in 0.5 s
     acc = _limit_vector(acceleration, 2.0 * vel, n, src, "acceleration_limits_deg_s2")
     jrk = _limit_vector(jerk, None, n, src, "jerk_limits_deg_s3") if jerk is not None else None
@@ -277,13 +279,19 @@ def load_robot(
     )
 
 
-def _limit_vector(values, default, n, src, key) -> np.ndarray:
+def _limit_vector(values, default, n, src, key, bound=None) -> np.ndarray:
     if values is None:
         if default is None or not np.all(np.asarray(default) > 0):
             raise InputError(
                 f"the URDF gives no usable limit; give {n} positive values", src, f"robot.{key}"
             )
-        return np.asarray(default, dtype=float)
+        d = np.asarray(default, dtype=float)
+        if bound is not None and not all(math.isfinite(v) and bound.holds(math.degrees(v)) for v in d):
+            raise InputError(
+                f"the URDF's limits ({', '.join(f'{math.degrees(v):.4g}' for v in d[:8])} °/s) are not all "
+                f"{bound.text()}; give {n} values here", src, f"robot.{key}",
+            )
+        return d
     arr = np.asarray(values, dtype=float)
     if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InputError(f"expected {n} positive numbers", src, f"robot.{key}")
