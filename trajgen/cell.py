@@ -28,6 +28,9 @@ from .limits import (
     MAX_CELL_BYTES,
     MAX_LINES,
     MAX_LIST,
+    MAX_NAME_CHARS,
+    MAX_YAML_DEPTH,
+    MAX_YAML_NODES,
     OBSTACLE_SIZE_MM,
     POSITION_MM,
     RATE_HZ,
@@ -240,9 +243,6 @@ FORMATS_HINT = "csv, json, rapid, krl, urscript, fanuc, egm, rsi"
 # the YAML reader: bounded in size, depth and alias expansion; duplicate keys refused
 # ---------------------------------------------------------------------------------------
 
-MAX_YAML_DEPTH = 32  # nesting of mappings and lists (the bundled cells need 5)
-MAX_YAML_NODES = 100_000  # scalars, lists and mappings, every alias counted at its full size
-MAX_NAME_CHARS = 200  # the cell's name (copied into every program header)
 
 
 class _YamlLimit(Exception):
