@@ -491,3 +491,19 @@ def test_urdf_velocity_limit_out_of_range_names_the_cell_key(tmp_path, roughing_
     code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
     assert_one_line_error(code, out, cell.name, "key 'robot.velocity_limits_deg_s'")
     assert "the URDF's limits" in out
+
+
+@pytest.mark.parametrize(
+    "edit, expect",
+    [
+        (lambda d: d.__setitem__("k" * 500_000, 1), "unknown key(s)"),
+        (lambda d: (d.__setitem__(1, 1), d.__setitem__("x", 2)), "unknown key(s)"),  # keys of two types
+        (lambda d: d["tools"].__setitem__("t" * 5000, d["tools"]["disc"]), "a tool name must be"),
+        (lambda d: d["obstacles"][0].__setitem__("name", "o" * 5000), "obstacles[0].name"),
+    ],
+    ids=["long-unknown-key", "mixed-key-types", "long-tool-name", "long-obstacle-name"],
+)
+def test_keys_and_names_are_clipped_in_messages(tmp_path, roughing_cell, roughing_path, edit, expect):
+    cell = write_cell_variant(tmp_path, roughing_cell, edit)
+    code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
+    assert_one_line_error(code, out, cell.name, expect)

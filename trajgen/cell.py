@@ -386,10 +386,11 @@ class _Section:
         return InputError(msg, self.file, self.key(k))
 
     def allow(self, *keys: str) -> None:
-        unknown = sorted(set(self.data) - set(keys))
+        unknown = sorted(set(self.data) - set(keys), key=str)
         if unknown:
             raise InputError(
-                f"unknown key(s) {_short(unknown)}; allowed here: {sorted(keys)}", self.file, self.key(unknown[0])
+                f"unknown key(s) {_short(unknown)}; allowed here: {sorted(keys)}", self.file,
+                self.key(_short(unknown[0]).strip("'"))
             )
 
     def has(self, k: str) -> bool:
@@ -534,6 +535,10 @@ def load_cell(file: str | Path) -> Cell:
     tools_sec = top.section("tools")
     if not tools_sec.data:
         raise InputError("expected at least one tool", file, "tools")
+    for k in tools_sec.data:
+        if not isinstance(k, str) or not 0 < len(k) <= MAX_NAME_CHARS:
+            raise InputError(f"a tool name must be a string of 1 to {MAX_NAME_CHARS} characters, got {_short(k)}",
+                             file, "tools")
     tools = {k: _tool(tools_sec, k, holds) for k in tools_sec.data}
     obstacles = _obstacles(top, file)
     process = _process(top.section("process"), tools)
@@ -700,7 +705,7 @@ def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
     for i, item in enumerate(raw):
         s = _Section(item, file, f"obstacles[{i}]")
         s.allow("name", "box_mm", "cylinder_mm", "sphere_mm", "mesh", "mesh_units", "pose")
-        name = s.string("name")
+        name = s.string("name", max_chars=MAX_NAME_CHARS)
         if name in seen:
             raise s.err("name", f"duplicate obstacle name {_short(name)}")
         seen.add(name)
