@@ -507,3 +507,14 @@ def test_keys_and_names_are_clipped_in_messages(tmp_path, roughing_cell, roughin
     cell = write_cell_variant(tmp_path, roughing_cell, edit)
     code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
     assert_one_line_error(code, out, cell.name, expect)
+
+
+def test_mesh_file_too_large_is_refused_before_loading(tmp_path, roughing_cell, roughing_path):
+    big = tmp_path / "huge_last.stl"
+    with big.open("wb") as fh:
+        fh.truncate(limits.MAX_MESH_BYTES + 1)  # sparse: nothing is written
+    cell = write_cell_variant(tmp_path, roughing_cell, _put("workpiece", "mesh", str(big)))
+    t0 = time.perf_counter()
+    code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
+    assert_one_line_error(code, out, cell.name, "key 'workpiece.mesh'")
+    assert "mesh file too large" in out and time.perf_counter() - t0 < 10

@@ -28,6 +28,7 @@ from .limits import (
     MAX_CELL_BYTES,
     MAX_LINES,
     MAX_LIST,
+    MAX_MESH_BYTES,
     MAX_NAME_CHARS,
     MAX_YAML_DEPTH,
     MAX_YAML_NODES,
@@ -590,6 +591,9 @@ def _robot(s: _Section) -> RobotSpec:
 
 def _mesh(s: _Section, units: str) -> MeshRef | None:
     f = s.file_path("mesh", required=False)
+    if f is not None and f.stat().st_size > MAX_MESH_BYTES:
+        raise s.err("mesh", f"mesh file too large ({f.stat().st_size} bytes); at most {MAX_MESH_BYTES} bytes "
+                            "(2 million triangles in binary STL)")
     return None if f is None else MeshRef(f, units)
 
 

@@ -52,6 +52,7 @@ MAX_CELL_BYTES = 1 << 20  # 1 MiB: a cell file is a few kB
 MAX_YAML_DEPTH = 32  # nesting of mappings and lists (the bundled cells need 5)
 MAX_YAML_NODES = 100_000  # scalars, lists and mappings, every alias counted at its full size
 MAX_NAME_CHARS = 200  # the cell's name (copied into every program header)
+MAX_MESH_BYTES = 100 << 20  # 100 MiB: a mesh named in a cell (the bundled last is 0.5 MB)
 MAX_PATH_BYTES = 64 << 20  # 64 MiB: a path file of MAX_WAYPOINTS rows is about 20 MB
 MAX_WAYPOINTS = 200_000  # rows of a path file
 MIN_WAYPOINT_SPACING_MM = 1e-3  # closer than this to the previous point: a repeated point
