@@ -518,3 +518,13 @@ def test_mesh_file_too_large_is_refused_before_loading(tmp_path, roughing_cell, 
     code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
     assert_one_line_error(code, out, cell.name, "key 'workpiece.mesh'")
     assert "mesh file too large" in out and time.perf_counter() - t0 < 10
+
+
+@pytest.mark.parametrize("digits, expect", [(400, "key 'tools.disc.R_mm'"), (5000, "not a usable YAML value")])
+def test_huge_integer_literal(tmp_path, roughing_cell, roughing_path, digits, expect):
+    """An integer too large for a float (400 digits), or for Python's int parser (5000 digits)."""
+    text = _cell_text(tmp_path, roughing_cell)
+    cell = tmp_path / "bigint.yaml"
+    cell.write_text(re.sub(r"R_mm: .*", "R_mm: " + "9" * digits, text, count=1))
+    code, out = run_inline(["run", str(cell), str(roughing_path), "--out", str(tmp_path / "out")])
+    assert_one_line_error(code, out, "bigint.yaml", expect)

@@ -344,6 +344,8 @@ def read_yaml(file: Path, max_bytes: int = MAX_CELL_BYTES):
         line = mark.line + 1 if mark is not None else None
         raise InputError(f"not valid YAML: {_short(str(getattr(exc, 'problem', None) or exc))}", file,
                          line=line) from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"not a usable YAML value: {_short(str(exc))}", file) from None
     except RecursionError:  # a safety net: the depth bound above comes first
         raise InputError(f"nested deeper than {MAX_YAML_DEPTH} levels of lists and mappings", file) from None
     finally:
@@ -360,6 +362,16 @@ _REPR.maxlong = 40
 def _short(value) -> str:
     """A bounded repr for messages: a rejected value is never formatted whole."""
     return _REPR.repr(value)
+
+
+def _finite(v) -> bool:
+    """A YAML number (not a bool) that is a finite float: an integer of 400 digits is not."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _looks_numeric(text: str) -> bool:
@@ -433,7 +445,7 @@ class _Section:
             raise self.err(
                 k, f"expected a number, got the text {_short(v)} (YAML reads 1e-4 as text: write 1.0e-4)"
             )
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        if not _finite(v):
             raise self.err(k, f"expected a finite number {bound.text()}, got {_short(v)}")
         v = float(v)
         if not bound.holds(v):
@@ -465,7 +477,7 @@ class _Section:
         what = f"a list of {size} numbers" if size else "a list of numbers"
         if not isinstance(v, list) or (size is not None and len(v) != size) or not v or len(v) > MAX_LIST:
             raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
-        if any(isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) for x in v):
+        if not all(_finite(x) for x in v):
             raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
         bad = [x for x in v if not bound.holds(float(x))]
         if bad:
@@ -511,7 +523,7 @@ class _Section:
             or any(isinstance(x, bool) or not isinstance(x, int | float) for x in value)
         ):
             raise self.err(k, f"expected a range [min, max], got {_short(value)}")
-        if not all(math.isfinite(x) and bound.holds(float(x)) for x in value):
+        if not all(_finite(x) and bound.holds(float(x)) for x in value):
             raise self.err(k, f"expected a range [min, max] {bound.text()}, got {_short(value)}")
         lo, hi = float(value[0]) * scale, float(value[1]) * scale
         if not lo < hi:
@@ -567,7 +579,7 @@ def _robot(s: _Section) -> RobotSpec:
     joints = s.string_list("joints", required=False)
     locked = s.raw("locked_deg", required=False, default={})
     if not isinstance(locked, dict) or not all(
-        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and JOINT_DEG.holds(v)
+        _finite(v) and JOINT_DEG.holds(float(v))
         for v in locked.values()
     ):
         raise s.err("locked_deg", f"expected a mapping joint name → angle in degrees {JOINT_DEG.text()}")
