@@ -218,6 +218,11 @@ def hostile_results(tmp_path_factory) -> dict[str, tuple[int, str, float]]:
     huge.write_text("# trajgen-path 1\nx,y,z,nx,ny,nz,tx,ty,tz\n"
                     + "\n".join(f"{v:.2f},0,-90,0,-1,0,1,0,0" for v in x) + "\n")
     job("huge-path", cell_src, huge, d)
+    # 60 MB of one line of commas, and of empty lines (split at once: gigabytes of empty strings)
+    for case_id, body in (("path-commas", "," * (60 << 20)), ("path-empty-lines", "\n" * (60 << 20))):
+        d = tmp_path_factory.mktemp(case_id)
+        (d / "hostile.csv").write_text("# trajgen-path 1\nx,y,z,nx,ny,nz,tx,ty,tz\n" + body + "\n")
+        job(case_id, cell_src, d / "hostile.csv", d)
     # step_mm at its floor over 36 m of path: 3.6e6 sub-steps
     d = tmp_path_factory.mktemp("sub-steps")
     (d / "zigzag.csv").write_text(ZIGZAG)
@@ -250,6 +255,12 @@ def test_hostile_path_is_refused_in_bounded_memory(hostile_results):
     code, out = _result(hostile_results, "huge-path")
     assert_one_line_error(code, out, "huge.csv", f"more than {limits.MAX_WAYPOINTS} waypoints")
     assert f"line {HUGE_PATH_ROWS + 2}" in out
+
+
+@pytest.mark.parametrize("case_id, expect", [("path-commas", "line 3: expected 9 values"),
+                                              ("path-empty-lines", f"line {limits.MAX_PATH_LINES + 1}: more than")])
+def test_hostile_path_lines_in_bounded_memory(hostile_results, case_id, expect):
+    assert_one_line_error(*_result(hostile_results, case_id), "hostile.csv", expect)
 
 
 def test_sub_steps_bounded_naming_step_mm(hostile_results):

@@ -55,6 +55,7 @@ MAX_NAME_CHARS = 200  # the cell's name (copied into every program header)
 MAX_MESH_BYTES = 100 << 20  # 100 MiB: a mesh named in a cell (the bundled last is 0.5 MB)
 MAX_PATH_BYTES = 64 << 20  # 64 MiB: a path file of MAX_WAYPOINTS rows is about 20 MB
 MAX_WAYPOINTS = 200_000  # rows of a path file
+MAX_PATH_LINES = 400_000  # lines of a path file: rows, comments and blank lines
 MIN_WAYPOINT_SPACING_MM = 1e-3  # closer than this to the previous point: a repeated point
 MAX_SUB_STEPS = 2_000_000  # the integrator's target steps over the whole path (arc length / step_mm)
 MAX_PROGRAM_SAMPLES = 500_000  # samples of one job's process stretch (duration × rate_hz): 33 min at 250 Hz

@@ -14,6 +14,7 @@ outward unit normal, t the feed direction, optional feed ``speed`` (mm/s) and
 
 from __future__ import annotations
 
+import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ from .fileio import atomic_write_text
 from .limits import (
     FEED_SPEED_MM_S,
     MAX_PATH_BYTES,
+    MAX_PATH_LINES,
     MAX_WAYPOINTS,
     MIN_WAYPOINT_SPACING_MM,
     POSITION_MM,
@@ -101,7 +103,11 @@ def read_path(file: str | Path) -> PathData:
     rows: list[list[float]] = []
     row_lines: list[int] = []
     saw_magic = False
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    # line by line (a file of millions of empty lines is not split into a list at once)
+    for lineno, raw in enumerate(io.StringIO(text, newline=None), start=1):
+        if lineno > MAX_PATH_LINES:
+            raise InputError(f"more than {MAX_PATH_LINES} lines; a path has at most {MAX_WAYPOINTS} waypoints",
+                             file, line=lineno)
         line = raw.strip()
         if not line:
             continue
@@ -118,6 +124,11 @@ def read_path(file: str | Path) -> PathData:
                 header[k.strip()] = v.strip()
             continue
         if columns is None:
+            if line.count(",") >= len(REQUIRED + OPTIONAL):
+                raise InputError(
+                    f"expected the column header '{','.join(REQUIRED)}[,speed][,tilt_tol_deg]'; got '{_clip(line)}'",
+                    file, line=lineno,
+                )
             columns = [c.strip() for c in line.split(",")]
             missing = [c for c in REQUIRED if c not in columns]
             unknown = [c for c in columns if c not in REQUIRED + OPTIONAL]
@@ -129,13 +140,13 @@ def read_path(file: str | Path) -> PathData:
                     line=lineno,
                 )
             continue
-        cells = line.split(",")
-        if len(cells) != len(columns):
+        if line.count(",") != len(columns) - 1:  # counted before splitting: a line may hold millions
             raise InputError(
-                f"expected {len(columns)} values ({','.join(columns)}), got {len(cells)}",
+                f"expected {len(columns)} values ({','.join(columns)}), got {line.count(',') + 1}",
                 file,
                 line=lineno,
             )
+        cells = line.split(",")
         try:
             vals = [_value(c) for c in cells]
         except ValueError as exc:
