@@ -199,8 +199,11 @@ def hostile_results(tmp_path_factory) -> dict[str, tuple[int, str, float]]:
     cell_src = CELLS / "pa10_roughing.yaml"
     path = SAMPLES / "reference_last" / "roughing.csv"
 
+    made: list[Path] = []
+
     def job(case_id: str, cell: Path, path: Path, d: Path) -> None:
         cases.append((case_id, ["run", str(cell), str(path), "--out", str(d / "out")]))
+        made.append(d)
 
     for case_id, text_edit, dict_edit, _ in HOSTILE_CELLS:
         d = tmp_path_factory.mktemp(case_id)
@@ -218,7 +221,7 @@ def hostile_results(tmp_path_factory) -> dict[str, tuple[int, str, float]]:
     huge.write_text("# trajgen-path 1\nx,y,z,nx,ny,nz,tx,ty,tz\n"
                     + "\n".join(f"{v:.2f},0,-90,0,-1,0,1,0,0" for v in x) + "\n")
     job("huge-path", cell_src, huge, d)
-    # 60 MB of one line of commas, and of empty lines (split at once: gigabytes of empty strings)
+    # 60 MB of one line of commas, and of empty lines (split at once: 60 million empty strings)
     for case_id, body in (("path-commas", "," * (60 << 20)), ("path-empty-lines", "\n" * (60 << 20))):
         d = tmp_path_factory.mktemp(case_id)
         (d / "hostile.csv").write_text("# trajgen-path 1\nx,y,z,nx,ny,nz,tx,ty,tz\n" + body + "\n")
@@ -231,7 +234,12 @@ def hostile_results(tmp_path_factory) -> dict[str, tuple[int, str, float]]:
     d = tmp_path_factory.mktemp("speed-column")
     job("speed-column", write_cell_variant(d, cell_src, _put("output", "rate_hz", 10_000)),
         _with_speed(d, path, 0.1), d)
-    return run_isolated(cases)
+    results = run_isolated(cases)
+    for d in made:  # the big inputs (≈ 200 MB): no need to keep them
+        for f in d.rglob("*"):
+            if f.is_file() and f.stat().st_size > (1 << 20):
+                f.unlink()
+    return results
 
 
 def _result(hostile_results, case_id: str) -> tuple[int, str]:

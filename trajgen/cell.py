@@ -238,16 +238,13 @@ OBJECTIVES = ("joint_limits", "clearance", "singularity", "orientation")
 FORMATS_HINT = "csv, json, rapid, krl, urscript, fanuc, egm, rsi"
 
 
-
-
 # ---------------------------------------------------------------------------------------
 # the YAML reader: bounded in size, depth and alias expansion; duplicate keys refused
 # ---------------------------------------------------------------------------------------
 
 
-
 class _YamlLimit(Exception):
-    """A document beyond one of the bounds above, or a duplicate key (``line`` = where)."""
+    """A document beyond one of the bounds of limits.py, or a duplicate key (``line`` = where)."""
 
     def __init__(self, message: str, line: int | None, key: str | None = None) -> None:
         super().__init__(message)
