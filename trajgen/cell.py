@@ -28,6 +28,10 @@ from .limits import (
     MAX_CELL_BYTES,
     MAX_LINES,
     MAX_LIST,
+    MAX_MESH_BYTES,
+    MAX_NAME_CHARS,
+    MAX_YAML_DEPTH,
+    MAX_YAML_NODES,
     OBSTACLE_SIZE_MM,
     POSITION_MM,
     RATE_HZ,
@@ -238,19 +242,13 @@ OBJECTIVES = ("joint_limits", "clearance", "singularity", "orientation")
 FORMATS_HINT = "csv, json, rapid, krl, urscript, fanuc, egm, rsi"
 
 
-
-
 # ---------------------------------------------------------------------------------------
 # the YAML reader: bounded in size, depth and alias expansion; duplicate keys refused
 # ---------------------------------------------------------------------------------------
 
-MAX_YAML_DEPTH = 32  # nesting of mappings and lists (the bundled cells need 5)
-MAX_YAML_NODES = 100_000  # scalars, lists and mappings, every alias counted at its full size
-MAX_NAME_CHARS = 200  # the cell's name (copied into every program header)
-
 
 class _YamlLimit(Exception):
-    """A document beyond one of the bounds above, or a duplicate key (``line`` = where)."""
+    """A document beyond one of the bounds of limits.py, or a duplicate key (``line`` = where)."""
 
     def __init__(self, message: str, line: int | None, key: str | None = None) -> None:
         super().__init__(message)
@@ -347,6 +345,8 @@ def read_yaml(file: Path, max_bytes: int = MAX_CELL_BYTES):
         line = mark.line + 1 if mark is not None else None
         raise InputError(f"not valid YAML: {_short(str(getattr(exc, 'problem', None) or exc))}", file,
                          line=line) from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"not a usable YAML value: {_short(str(exc))}", file) from None
     except RecursionError:  # a safety net: the depth bound above comes first
         raise InputError(f"nested deeper than {MAX_YAML_DEPTH} levels of lists and mappings", file) from None
     finally:
@@ -363,6 +363,16 @@ _REPR.maxlong = 40
 def _short(value) -> str:
     """A bounded repr for messages: a rejected value is never formatted whole."""
     return _REPR.repr(value)
+
+
+def _finite(v) -> bool:
+    """A YAML number (not a bool) that is a finite float: an integer of 400 digits is not."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _looks_numeric(text: str) -> bool:
@@ -390,10 +400,11 @@ class _Section:
         return InputError(msg, self.file, self.key(k))
 
     def allow(self, *keys: str) -> None:
-        unknown = sorted(set(self.data) - set(keys))
+        unknown = sorted(set(self.data) - set(keys), key=str)
         if unknown:
             raise InputError(
-                f"unknown key(s) {_short(unknown)}; allowed here: {sorted(keys)}", self.file, self.key(unknown[0])
+                f"unknown key(s) {_short(unknown)}; allowed here: {sorted(keys)}", self.file,
+                self.key(_short(unknown[0]).strip("'"))
             )
 
     def has(self, k: str) -> bool:
@@ -435,7 +446,7 @@ class _Section:
             raise self.err(
                 k, f"expected a number, got the text {_short(v)} (YAML reads 1e-4 as text: write 1.0e-4)"
             )
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        if not _finite(v):
             raise self.err(k, f"expected a finite number {bound.text()}, got {_short(v)}")
         v = float(v)
         if not bound.holds(v):
@@ -467,7 +478,7 @@ class _Section:
         what = f"a list of {size} numbers" if size else "a list of numbers"
         if not isinstance(v, list) or (size is not None and len(v) != size) or not v or len(v) > MAX_LIST:
             raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
-        if any(isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) for x in v):
+        if not all(_finite(x) for x in v):
             raise self.err(k, f"expected {what} {bound.text()}, got {_short(v)}")
         bad = [x for x in v if not bound.holds(float(x))]
         if bad:
@@ -513,7 +524,7 @@ class _Section:
             or any(isinstance(x, bool) or not isinstance(x, int | float) for x in value)
         ):
             raise self.err(k, f"expected a range [min, max], got {_short(value)}")
-        if not all(math.isfinite(x) and bound.holds(float(x)) for x in value):
+        if not all(_finite(x) and bound.holds(float(x)) for x in value):
             raise self.err(k, f"expected a range [min, max] {bound.text()}, got {_short(value)}")
         lo, hi = float(value[0]) * scale, float(value[1]) * scale
         if not lo < hi:
@@ -538,6 +549,10 @@ def load_cell(file: str | Path) -> Cell:
     tools_sec = top.section("tools")
     if not tools_sec.data:
         raise InputError("expected at least one tool", file, "tools")
+    for k in tools_sec.data:
+        if not isinstance(k, str) or not 0 < len(k) <= MAX_NAME_CHARS:
+            raise InputError(f"a tool name must be a string of 1 to {MAX_NAME_CHARS} characters, got {_short(k)}",
+                             file, "tools")
     tools = {k: _tool(tools_sec, k, holds) for k in tools_sec.data}
     obstacles = _obstacles(top, file)
     process = _process(top.section("process"), tools)
@@ -566,7 +581,7 @@ def _robot(s: _Section) -> RobotSpec:
     joints = s.string_list("joints", required=False)
     locked = s.raw("locked_deg", required=False, default={})
     if not isinstance(locked, dict) or not all(
-        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and JOINT_DEG.holds(v)
+        _finite(v) and JOINT_DEG.holds(float(v))
         for v in locked.values()
     ):
         raise s.err("locked_deg", f"expected a mapping joint name → angle in degrees {JOINT_DEG.text()}")
@@ -603,6 +618,9 @@ def _xacro_args(s: _Section, urdf: Path) -> dict[str, str]:
 
 def _mesh(s: _Section, units: str) -> MeshRef | None:
     f = s.file_path("mesh", required=False)
+    if f is not None and f.stat().st_size > MAX_MESH_BYTES:
+        raise s.err("mesh", f"mesh file too large ({f.stat().st_size} bytes); at most {MAX_MESH_BYTES} bytes "
+                            "(2 million triangles in binary STL)")
     return None if f is None else MeshRef(f, units)
 
 
@@ -718,7 +736,7 @@ def _obstacles(top: _Section, file: Path) -> list[ObstacleSpec]:
     for i, item in enumerate(raw):
         s = _Section(item, file, f"obstacles[{i}]")
         s.allow("name", "box_mm", "cylinder_mm", "sphere_mm", "mesh", "mesh_units", "pose")
-        name = s.string("name")
+        name = s.string("name", max_chars=MAX_NAME_CHARS)
         if name in seen:
             raise s.err("name", f"duplicate obstacle name {_short(name)}")
         seen.add(name)
