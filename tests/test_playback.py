@@ -18,7 +18,7 @@ from trajgen.cli import cli
 from trajgen.report.playback import PLAYBACK_FILE, chain_fk, kinematic_chain
 from trajgen.robot import load_robot
 
-from .conftest import CELLS, ROOT, SAMPLES, head_of_path, write_cell_variant
+from .conftest import CELLS, ROOT, SAMPLES, head_of_path
 
 CELL = CELLS / "pa10_roughing.yaml"
 PATH = SAMPLES / "reference_last" / "roughing.csv"
@@ -36,12 +36,10 @@ def jobs(tmp_path_factory):
     ok = tmp / "ok"
     assert _invoke(["run", CELL, path, "--out", ok]).exit_code == 0
 
-    def move_disc(d):
-        d["tools"]["disc"]["pose"]["xyz"] = [2500, 0, 300]
-
-    far = write_cell_variant(tmp, CELL, move_disc)
+    # without the clearance objective the last runs into the hood from waypoint 90 on
     nc = tmp / "nc"
-    assert _invoke(["run", far, head_of_path(tmp, PATH, 10), "--out", nc]).exit_code == 3
+    res = _invoke(["run", CELL, head_of_path(tmp, PATH, 110), "--out", nc, "--objectives", "joint_limits"])
+    assert res.exit_code == 3
     return {"ok": ok, "nc": nc}
 
 
@@ -83,9 +81,9 @@ def test_playback_data_of_ok_and_not_converged_jobs(jobs):
     shoe = next(b for b in ok["bodies"] if b["name"] == "workpiece")
     assert shoe["nf"] < min(2 * 1500, source / 4)  # decimated (vertex clustering: about 1500 triangles)
     nc = json.loads((jobs["nc"] / PLAYBACK_FILE).read_text())
-    assert nc["mode"] == "waypoints" and nc["frames"] == nc["waypoints"] == 10
+    assert nc["mode"] == "waypoints" and nc["frames"] == nc["waypoints"] == 110
     page = (jobs["nc"] / "report.html").read_text()
-    assert "did not converge" in page and '"failures":[[' in page
+    assert "did not converge" in page and '"failures":[[90,109,"collision"]]' in page
     # the same folder gives the same page
     before = (jobs["ok"] / "report.html").read_bytes()
     assert _invoke(["report", jobs["ok"]]).exit_code == 0
@@ -112,14 +110,14 @@ def _console(proc: subprocess.CompletedProcess) -> list[str]:
     return [ln for ln in proc.stderr.decode("utf-8", "replace").splitlines() if "CONSOLE" in ln]
 
 
-def _state(tmp: Path, page: Path, frag: str) -> dict:
+def _state(tmp: Path, page: Path, frag: str, dom: bool = False):
     proc = _chromium(page.as_uri() + frag, str(tmp / "profile-dom"), "--dump-dom")
     assert proc.returncode == 0, proc.stderr.decode()[-2000:]
     assert _console(proc) == []
     m = re.search(r'<div id="pb"[^>]*>', proc.stdout.decode())
     assert m, "no playback element"
     attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', m.group(0)))
-    return attrs
+    return (attrs, proc.stdout.decode()) if dom else attrs
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
@@ -159,5 +157,6 @@ def test_playback_in_headless_chromium(jobs, tmp_path):
     inside = (diff & box).sum() / diff.sum()
     assert inside > 0.97, inside
     # the not-converged job's page plays too, without errors
-    st = _state(tmp_path, jobs["nc"] / "report.html", "#pb-wp=5")
+    st, dom = _state(tmp_path, jobs["nc"] / "report.html", "#pb-wp=100", dom=True)
     assert st["status"] == "rendered" and "errors" not in st
+    assert "waypoint 100 of 109" in dom and "failing here: collision" in dom
