@@ -83,7 +83,7 @@ def test_playback_data_of_ok_and_not_converged_jobs(jobs):
     nc = json.loads((jobs["nc"] / PLAYBACK_FILE).read_text())
     assert nc["mode"] == "waypoints" and nc["frames"] == nc["waypoints"] == 110
     page = (jobs["nc"] / "report.html").read_text()
-    assert "did not converge" in page and '"failures":[[90,109,"collision"]]' in page
+    assert "did not converge" in page and '"failures":[[90,109,"collision","workpiece|wheel_hood_top"]]' in page
     # the same folder gives the same page
     before = (jobs["ok"] / "report.html").read_bytes()
     assert _invoke(["report", jobs["ok"]]).exit_code == 0
@@ -159,4 +159,4 @@ def test_playback_in_headless_chromium(jobs, tmp_path):
     # the not-converged job's page plays too, without errors
     st, dom = _state(tmp_path, jobs["nc"] / "report.html", "#pb-wp=100", dom=True)
     assert st["status"] == "rendered" and "errors" not in st
-    assert "waypoint 100 of 109" in dom and "failing here: collision" in dom
+    assert "waypoint 100 of 109" in dom and "failing here: collision (workpiece|wheel_hood_top)" in dom

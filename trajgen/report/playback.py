@@ -241,7 +241,7 @@ def _failure_stretches(report: dict) -> list[list[int]]:
             continue
         last = f.get("last_waypoint", f["waypoint"])
         out.append([int(f["waypoint"]), int(last) if isinstance(last, int) else int(f["waypoint"]),
-                    str(f.get("kind", ""))])
+                    str(f.get("kind", "")), str(f.get("where", ""))])
     return out
 
 
@@ -264,8 +264,9 @@ def playback_section(job_dir: Path, report: dict) -> str:
         what = ("No program was written (the job did not converge): this plays the waypoint configurations "
                 "the integrator reached, timed at the feed speed. ")
     caption = (what + "Drag to turn the view, scroll to zoom; the bar under the slider shows the phases "
-               "(approach and retract grey, process green) and the failure stretches in red; click it or "
-               "move the slider to jump, or enter a waypoint number.")
+               "(approach and retract grey, process green) and the failure stretches in red (inside one, the "
+               "bodies the failure names are drawn red); click it or move the slider to jump, or enter a "
+               "waypoint number.")
     body = f"""<p>{html.escape(caption)}</p>
 <div id="pb" style="max-width:960px">
 <canvas id="pb-canvas" width="960" height="560" style="width:100%;border:1px solid #ccc;background:#fbfbfb;\
@@ -331,6 +332,7 @@ _JS = r"""
              v: f32(b.vertices), f: u32(b.faces), rgb: hex(b.colour) };
   });
   const pathPts = f32(D.path.points), pathPl = new Float64Array(D.path.placement);
+  const RED = [229, 57, 53];  // the bodies named by the failure at the current waypoint
   function hex(c) { return [parseInt(c.slice(1, 3), 16), parseInt(c.slice(3, 5), 16), parseInt(c.slice(5, 7), 16)]; }
   function fk(k) {
     const o = [new Float64Array(D.base)];
@@ -399,6 +401,12 @@ _JS = r"""
     }
     const o = fk(frame);
     const tris = [];
+    const wpNow = waypointAt(T[frame]), culprits = {};
+    if (PH[frame] === 1) {
+      for (const f of D.failures) {
+        if (wpNow >= f[0] && wpNow <= f[1]) for (const c of String(f[3]).split("|")) culprits[c] = true;
+      }
+    }
     const robotBox = [Infinity, Infinity, -Infinity, -Infinity];
     for (const b of bodies) {
       const M = b.joint ? mul(o[b.joint], b.pl) : b.pl;
@@ -419,7 +427,9 @@ _JS = r"""
         const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
         const nn = Math.hypot(nx, ny, nz) || 1;
         const k = 0.35 + 0.65 * Math.abs((nx * light[0] + ny * light[1] + nz * light[2]) / (nn * ln));
-        tris.push([(P[a][2] + P[c][2] + P[e][2]) / 3, P[a], P[c], P[e], b.rgb, k, b.alpha]);
+        const hit = culprits[b.name] === true;
+        tris.push([(P[a][2] + P[c][2] + P[e][2]) / 3, P[a], P[c], P[e], hit ? RED : b.rgb, k,
+                   hit ? Math.max(b.alpha, 0.6) : b.alpha]);
       }
     }
     tris.sort(function (x, y) { return y[0] - x[0]; });
@@ -451,7 +461,11 @@ _JS = r"""
     const wps = wp >= 0 ? "waypoint " + wp + " of " + (D.waypoints - 1) + ", s = " + S[wp].toFixed(1) + " mm"
       : "before the path";
     let fail = "";
-    for (const f of D.failures) if (wp >= f[0] && wp <= f[1] && PH[frame] === 1) fail = " — failing here: " + f[2];
+    for (const f of D.failures) {
+      if (wp >= f[0] && wp <= f[1] && PH[frame] === 1) {
+        fail = " — failing here: " + f[2] + (f[3] ? " (" + f[3] + ")" : "");
+      }
+    }
     document.getElementById("pb-info").textContent = "t = " + T[frame].toFixed(2) + " s of " +
       T[nf - 1].toFixed(2) + " s, " + names[PH[frame]] + ", " + wps + fail;
     document.getElementById("pb-slider").value = String(frame);
