@@ -18,7 +18,7 @@ def cell() -> None:
 @click.option("--tool", default=None, help="Tool to show in use (default: process.tool; robot_holds: tool "
               "checks only this tool on the flange instead of every tool).")
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None,
-              help="Folder for cell_check.png/.html/.json (default: <cell name>_check).")
+              help="Folder for cell_check.png/.html/.json (default: <cell file stem>_check).")
 def check(cell_file: Path, tool: str | None, out: Path | None) -> None:
     """Validate CELL without a path: home collision-free, tools in reach; write a picture.
 
