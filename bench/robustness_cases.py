@@ -16,13 +16,16 @@ What is drawn, per case (``describe_design()`` prints the table):
   its own (graded with ``trajgen.cad.grading``: the mesh with ``grade_mesh``, the path with
   ``grade_path``), held 60 mm out of the flange at a random turn about the flange axis.
 * **path**: per robot 5 roughing loops (the sample ``roughing.csv`` of the last, made by
-  ``trajgen path roughing``) and 3 rasters (``trajgen path raster`` of the toe or the vamp).
+  ``trajgen path roughing``) and 3 rasters (``trajgen path raster`` of the toe or the quarter; not
+  the vamp, whose normals point the way the gripper on the last's top does: the wrist would have to
+  reach behind the brush face).
 * **tool**: roughing: a torus grinding disc (R 100, r 20 mm) with its motor housing and hood (the
   machine of ``cells/pa10_roughing.yaml``, moved with the disc), the wheel axis horizontal, the
-  hood's open side towards the robot; rasters: a round brush (axisymmetric, roll only) facing the
-  robot, tilted up by 0–40°, with its housing behind it. Azimuth, distance and height are drawn
-  in a band of the robot's reach; a placement is kept when a multi-start damped-least-squares IK
-  (on the job's own contact task and python-fcl scene) brings the first waypoint to the tool
+  hood's open side towards the robot; rasters: a round brush (axisymmetric, roll only, r 40 mm)
+  facing the robot, tilted up by 0–40°, on a 120 mm spindle in front of its motor housing.
+  Azimuth, distance and height are drawn in a band of the robot's reach; a placement is kept
+  when a multi-start damped-least-squares IK (on the job's own contact task and python-fcl
+  scene) brings the first waypoint to the tool
   within the joint limits and 5 mm clear of everything, and also reaches the waypoints at 1/3 and
   2/3 of the path within the limits (no collision check there). Otherwise another is drawn.
 * **home**: 2000 configurations drawn within the joint limits (revolute ranges wider than ±180°
@@ -57,7 +60,7 @@ ROBOT_ORDER = ["pa10", "abb_irb1600", "ur5", "ur10", "panda"]
 KINDS_PER_ROBOT = ["roughing"] * 5 + ["raster"] * 3  # slot k = index // len(ROBOT_ORDER)
 LASTS = {"reference_last": 42, "court_last": 38, "boot_last": 43}  # model → size of its sample (EU)
 SIZE_SPAN = 3  # sizes drawn in [size - 3, size + 3] (EU)
-RASTERS = {"toe": (6.0, 3.0), "vamp": (10.0, 3.0)}  # region → (pass spacing, step) mm
+RASTERS = {"toe": (6.0, 3.0), "quarter": (10.0, 3.0)}  # region → (pass spacing, step) mm
 MOUNT_MM = 60.0
 CLEAR_CONTACT = 0.005  # m: the first contact configuration is this clear of everything
 CLEAR_HOME = 0.020  # m: the home is this clear of everything
@@ -243,8 +246,10 @@ _DISC_MACHINE = {
     "wheel_hood_top": ([150, 90, 12], [75, 0, 136]),
     "wheel_hood_back": ([12, 90, 260], [136, 0, 6]),
 }
-# the brush's housing in the brush's frame (z = the brush face's normal, towards the robot)
-_BRUSH_MACHINE = {"brush_housing": ([300, 400, 200], [0, -290, -150])}
+# the brush's motor housing in the brush's frame (z = the brush face's normal, towards the robot; the
+# brush body is z in [-80, 0] mm): the brush sits on a 120 mm spindle in front of the housing
+_BRUSH_MACHINE = {"brush_housing": ([250, 300, 200], [0, -50, -300])}
+_BRUSH_SPINDLE = {"brush_spindle": ([15, 120], [0, 0, -140])}  # cylinder (radius, length) along z
 _FLOOR = {"name": "floor", "box_mm": [4000, 4000, 20], "pose": {"xyz": [0, 0, -20], "rpy_deg": [0, 0, 0]}}
 
 
@@ -274,6 +279,10 @@ def _tool_section(kind: str, xyz_mm: list[float], rpy_deg: list[float]) -> tuple
     for ob, (size, centre) in machine.items():
         P = T * pin.SE3(np.eye(3), np.asarray(centre, dtype=float) * 1e-3)
         obstacles.append({"name": ob, "box_mm": size, "pose": _pose(P)})
+    if kind != "roughing":
+        for ob, (size, centre) in _BRUSH_SPINDLE.items():
+            P = T * pin.SE3(np.eye(3), np.asarray(centre, dtype=float) * 1e-3)
+            obstacles.append({"name": ob, "cylinder_mm": size, "pose": _pose(P)})
     return name, tool, obstacles
 
 
