@@ -15,6 +15,9 @@ Writes ``bench/results/robustness.json``:
   not offer it;
 * ``timings``: median and 90th percentile of each stage's wall time per job (the keys of
   ``JobResult.timings``, plus ``verify`` and ``wall``);
+* ``pointwise_clear``: cases where every 10th waypoint has an IK configuration within the limits
+  and 5 mm clear of everything (``robustness_cases.pointwise_clear``: a necessary condition for a
+  corridor, measured without trajgen's solver; the column ``pw`` gives clear/sampled waypoints);
 * ``by_robot``, ``failure_kinds``, worst margins over the converged jobs, and one row per case
   (robot, last, size, path kind, tool pose, status, failure kinds and stretches, margins, times).
 
@@ -125,6 +128,7 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
     corridor = rep.get("corridor")
     feasible = corridor.get("found") if isinstance(corridor, dict) else None
     base = global_only(JobRequest(cell, path, folder / "global_only", report_html=False, objectives=objectives))
+    pointwise = rc.pointwise_clear(cell, path, case.index)
     m = rep.get("metrics", {})
     failures = rep.get("failures", [])
     row.update({
@@ -139,6 +143,7 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
         "min_clearance_pair": m.get("min_clearance_pair"),
         "min_manipulability": m.get("min_manipulability"),
         "global_only": base,
+        "pointwise": pointwise,
         "timings_s": {k: round(v, 3) for k, v in sorted(timings.items())},
         "message": message,
     })
@@ -186,6 +191,10 @@ def summarise(rows: list[dict]) -> dict:
         ),
         "verified": sum(r["verified"] for r in rows),
         "global_only_success": len(ok_bases) if len(bases) == n and n else None,
+        "pointwise_clear": sum(r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows),
+        "converged_on_pointwise_clear": sum(
+            r["status"] == "ok" and r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows
+        ),
         "worst_margins": {
             "trajgen": {"min_joint_margin_deg": _worst(conv, "min_joint_margin_deg"),
                         "min_clearance_mm": _worst(conv, "min_clearance_mm")},
@@ -211,20 +220,24 @@ def case_line(r: dict) -> str:
     xyz = ",".join(f"{v:.0f}" for v in r["tool_xyz_mm"])
     feas = {None: "?", True: "yes", False: "no"}[r["feasible"]]
     base = "-" if r["global_only"] is None else ("ok" if r["global_only"]["ok"] else "fail")
+    pw = f"{r['pointwise']['clear']}/{r['pointwise']['sampled']}"
     return (f"{r['case']:4d} {r['robot']:12s} {r['last']:15s} {r['size']:4.0f} {r['kind']:8s} {r['region']:5s} "
-            f"{xyz:>15s} {r['status']:13s} {'yes' if r['verified'] else 'no':4s} {feas:4s} {base:5s} "
+            f"{xyz:>15s} {r['status']:13s} {'yes' if r['verified'] else 'no':4s} {feas:4s} {base:5s} {pw:>6s} "
             f"{_fmt(r['min_joint_margin_deg']):>6s} {_fmt(r['min_clearance_mm']):>7s} "
             f"{r['timings_s'].get('wall', 0.0):6.1f}  {','.join(r['failure_kinds'])}")
 
 
 HEADER = (f"{'case':>4s} {'robot':12s} {'last':15s} {'size':>4s} {'kind':8s} {'path':5s} {'tool xyz mm':>15s} "
-          f"{'status':13s} {'ver':4s} {'feas':4s} {'glob':5s} {'jm deg':>6s} {'cl mm':>7s} {'wall s':>6s}  failures")
+          f"{'status':13s} {'ver':4s} {'feas':4s} {'glob':5s} {'pw':>6s} {'jm deg':>6s} {'cl mm':>7s} "
+          f"{'wall s':>6s}  failures")
 
 
 def print_summary(s: dict) -> None:
     print(f"\n{s['cases']} cases: converged {s['converged']}, verified {s['verified']}, "
           f"feasible {_fmt(s['feasible'], 'd')}, converged on feasible {_fmt(s['converged_on_feasible'], '.3f')}, "
           f"global-only success {_fmt(s['global_only_success'], 'd')}")
+    print(f"pointwise clear (an IK solution clear of everything at every 10th waypoint: necessary for a "
+          f"corridor) {s['pointwise_clear']}, of which converged {s['converged_on_pointwise_clear']}")
     print(f"statuses {s['statuses']}; failure kinds (cases) {s['failure_kinds']}")
     wm = s["worst_margins"]
     print(f"worst margins over converged jobs: trajgen joint {_fmt(wm['trajgen']['min_joint_margin_deg'])} deg, "

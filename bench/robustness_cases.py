@@ -432,6 +432,42 @@ def _reach(m: _Model, rng: np.random.Generator) -> np.ndarray | None:
     return q_first
 
 
+def pointwise_clear(cell_file: Path, path_file: Path, index: int, every: int = 10, starts: int = 16,
+                    seed: int = SEED) -> dict:
+    """A necessary condition for a corridor, independent of trajgen's solver: at every ``every``-th
+    waypoint (and the last), is there an IK configuration within the joint limits and clear of
+    everything (5 mm, the default ``clearance_min``)? Tried from the previous waypoint's solution,
+    then from ``starts`` random configurations (stream ``[seed, index, 1]``). Joint travel between
+    the waypoints is not looked at, so "all clear" does not prove a corridor; a blocked waypoint
+    says the case is very likely infeasible.
+
+    Returns ``{"sampled": n, "clear": k, "first_blocked": waypoint index or None}``.
+    """
+    m = _model(Path(cell_file), Path(path_file))
+    rng = np.random.default_rng([seed, index, 1])
+    lo, hi = _sample_box(m.robot)
+    n = m.robot.n
+    N = len(m.poses)
+    wps = list(range(0, N, every)) + ([N - 1] if (N - 1) % every else [])
+    prev, clear, first = None, 0, None
+    for k in wps:
+        found = None
+        cands = ([prev] if prev is not None else []) + [None] * starts
+        for q0 in cands:
+            if q0 is None:
+                q0 = np.concatenate([rng.uniform(lo, hi), m.tool.neutral()])
+            q, ok = solve_ik(m, m.poses[k], q0)
+            if ok and clear_of_everything(m, q[:n], CLEAR_CONTACT):
+                found = q
+                break
+        if found is None:
+            first = k if first is None else first
+        else:
+            clear += 1
+            prev = found
+    return {"sampled": len(wps), "clear": clear, "first_blocked": first}
+
+
 def _draw_home(m: _Model, q_contact: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
     """A collision-free home within the limits that roughly faces the tool (see the module doc)."""
     robot = m.robot

@@ -101,10 +101,11 @@ def test_summary_reports_null_until_the_corridor_stage_reports():
     rows = [
         {"case": 0, "robot": "pa10", "kind": "roughing", "status": "ok", "verified": True, "feasible": None,
          "failure_kinds": [], "min_joint_margin_deg": 12.0, "min_clearance_mm": 8.0, "global_only": None,
-         "timings_s": {"integrate": 2.0, "wall": 3.0}},
+         "timings_s": {"integrate": 2.0, "wall": 3.0}, "pointwise": {"sampled": 5, "clear": 5, "first_blocked": None}},
         {"case": 1, "robot": "ur5", "kind": "raster", "status": "not_converged", "verified": False,
          "feasible": None, "failure_kinds": ["collision"], "min_joint_margin_deg": 3.0, "min_clearance_mm": -4.0,
-         "global_only": None, "timings_s": {"integrate": 4.0, "wall": 5.0}},
+         "global_only": None, "timings_s": {"integrate": 4.0, "wall": 5.0},
+         "pointwise": {"sampled": 5, "clear": 4, "first_blocked": 20}},
     ]
     s = br.summarise(rows)
     assert (s["cases"], s["converged"], s["verified"]) == (2, 1, 1)
@@ -112,6 +113,7 @@ def test_summary_reports_null_until_the_corridor_stage_reports():
     assert s["worst_margins"]["trajgen"] == {"min_joint_margin_deg": 12.0, "min_clearance_mm": 8.0}
     assert s["timings"]["integrate"]["median_s"] == 3.0 and s["timings"]["wall"]["jobs"] == 2
     assert s["by_robot"]["ur5"]["failure_kinds"] == {"collision": 1}
+    assert (s["pointwise_clear"], s["converged_on_pointwise_clear"]) == (1, 1)
     rows[0]["feasible"], rows[1]["feasible"] = True, False
     assert br.summarise(rows)["feasible"] == 1 and br.summarise(rows)["converged_on_feasible"] == 1.0
     if importlib.util.find_spec("trajgen.corridor") is None:
