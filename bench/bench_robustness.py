@@ -184,13 +184,12 @@ def summarise(rows: list[dict]) -> dict:
     ok_bases = [b for b in bases if b["ok"]]
     return {
         "cases": n,
-        "feasible": len(feas) if len(known) == n and n else None,
+        "feasible": len(feas) if known else None,
+        "feasible_reported": len(known),  # cases whose report says whether a corridor was found
         "converged": len(conv),
-        "converged_on_feasible": (
-            round(sum(r["status"] == "ok" for r in feas) / len(feas), 4) if len(known) == n and feas else None
-        ),
+        "converged_on_feasible": round(sum(r["status"] == "ok" for r in feas) / len(feas), 4) if feas else None,
         "verified": sum(r["verified"] for r in rows),
-        "global_only_success": len(ok_bases) if len(bases) == n and n else None,
+        "global_only_success": len(ok_bases) if bases else None,
         "pointwise_clear": sum(r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows),
         "converged_on_pointwise_clear": sum(
             r["status"] == "ok" and r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows
