@@ -16,13 +16,16 @@ What is drawn, per case (``describe_design()`` prints the table):
   its own (graded with ``trajgen.cad.grading``: the mesh with ``grade_mesh``, the path with
   ``grade_path``), held 60 mm out of the flange at a random turn about the flange axis.
 * **path**: per robot 5 roughing loops (the sample ``roughing.csv`` of the last, made by
-  ``trajgen path roughing``) and 3 rasters (``trajgen path raster`` of the toe or the vamp).
+  ``trajgen path roughing``) and 3 rasters (``trajgen path raster`` of the toe or the quarter; not
+  the vamp, whose normals point the way the gripper on the last's top does: the wrist would have to
+  reach behind the brush face).
 * **tool**: roughing: a torus grinding disc (R 100, r 20 mm) with its motor housing and hood (the
   machine of ``cells/pa10_roughing.yaml``, moved with the disc), the wheel axis horizontal, the
-  hood's open side towards the robot; rasters: a round brush (axisymmetric, roll only) facing the
-  robot, tilted up by 0–40°, with its housing behind it. Azimuth, distance and height are drawn
-  in a band of the robot's reach; a placement is kept when a multi-start damped-least-squares IK
-  (on the job's own contact task and python-fcl scene) brings the first waypoint to the tool
+  hood's open side towards the robot; rasters: a round brush (axisymmetric, roll only, r 40 mm)
+  facing the robot, tilted up by 0–40°, on a 120 mm spindle in front of its motor housing.
+  Azimuth, distance and height are drawn in a band of the robot's reach; a placement is kept
+  when a multi-start damped-least-squares IK (on the job's own contact task and python-fcl
+  scene) brings the first waypoint to the tool
   within the joint limits and 5 mm clear of everything, and also reaches the waypoints at 1/3 and
   2/3 of the path within the limits (no collision check there). Otherwise another is drawn.
 * **home**: 2000 configurations drawn within the joint limits (revolute ranges wider than ±180°
@@ -57,7 +60,7 @@ ROBOT_ORDER = ["pa10", "abb_irb1600", "ur5", "ur10", "panda"]
 KINDS_PER_ROBOT = ["roughing"] * 5 + ["raster"] * 3  # slot k = index // len(ROBOT_ORDER)
 LASTS = {"reference_last": 42, "court_last": 38, "boot_last": 43}  # model → size of its sample (EU)
 SIZE_SPAN = 3  # sizes drawn in [size - 3, size + 3] (EU)
-RASTERS = {"toe": (6.0, 3.0), "vamp": (10.0, 3.0)}  # region → (pass spacing, step) mm
+RASTERS = {"toe": (6.0, 3.0), "quarter": (10.0, 3.0)}  # region → (pass spacing, step) mm
 MOUNT_MM = 60.0
 CLEAR_CONTACT = 0.005  # m: the first contact configuration is this clear of everything
 CLEAR_HOME = 0.020  # m: the home is this clear of everything
@@ -243,8 +246,10 @@ _DISC_MACHINE = {
     "wheel_hood_top": ([150, 90, 12], [75, 0, 136]),
     "wheel_hood_back": ([12, 90, 260], [136, 0, 6]),
 }
-# the brush's housing in the brush's frame (z = the brush face's normal, towards the robot)
-_BRUSH_MACHINE = {"brush_housing": ([300, 400, 200], [0, -290, -150])}
+# the brush's motor housing in the brush's frame (z = the brush face's normal, towards the robot; the
+# brush body is z in [-80, 0] mm): the brush sits on a 120 mm spindle in front of the housing
+_BRUSH_MACHINE = {"brush_housing": ([250, 300, 200], [0, -50, -300])}
+_BRUSH_SPINDLE = {"brush_spindle": ([15, 120], [0, 0, -140])}  # cylinder (radius, length) along z
 _FLOOR = {"name": "floor", "box_mm": [4000, 4000, 20], "pose": {"xyz": [0, 0, -20], "rpy_deg": [0, 0, 0]}}
 
 
@@ -274,6 +279,10 @@ def _tool_section(kind: str, xyz_mm: list[float], rpy_deg: list[float]) -> tuple
     for ob, (size, centre) in machine.items():
         P = T * pin.SE3(np.eye(3), np.asarray(centre, dtype=float) * 1e-3)
         obstacles.append({"name": ob, "box_mm": size, "pose": _pose(P)})
+    if kind != "roughing":
+        for ob, (size, centre) in _BRUSH_SPINDLE.items():
+            P = T * pin.SE3(np.eye(3), np.asarray(centre, dtype=float) * 1e-3)
+            obstacles.append({"name": ob, "cylinder_mm": size, "pose": _pose(P)})
     return name, tool, obstacles
 
 
@@ -421,6 +430,42 @@ def _reach(m: _Model, rng: np.random.Generator) -> np.ndarray | None:
         if not reached:
             return None
     return q_first
+
+
+def pointwise_clear(cell_file: Path, path_file: Path, index: int, every: int = 10, starts: int = 16,
+                    seed: int = SEED) -> dict:
+    """A necessary condition for a corridor, independent of trajgen's solver: at every ``every``-th
+    waypoint (and the last), is there an IK configuration within the joint limits and clear of
+    everything (5 mm, the default ``clearance_min``)? Tried from the previous waypoint's solution,
+    then from ``starts`` random configurations (stream ``[seed, index, 1]``). Joint travel between
+    the waypoints is not looked at, so "all clear" does not prove a corridor; a blocked waypoint
+    says the case is very likely infeasible.
+
+    Returns ``{"sampled": n, "clear": k, "first_blocked": waypoint index or None}``.
+    """
+    m = _model(Path(cell_file), Path(path_file))
+    rng = np.random.default_rng([seed, index, 1])
+    lo, hi = _sample_box(m.robot)
+    n = m.robot.n
+    N = len(m.poses)
+    wps = list(range(0, N, every)) + ([N - 1] if (N - 1) % every else [])
+    prev, clear, first = None, 0, None
+    for k in wps:
+        found = None
+        cands = ([prev] if prev is not None else []) + [None] * starts
+        for q0 in cands:
+            if q0 is None:
+                q0 = np.concatenate([rng.uniform(lo, hi), m.tool.neutral()])
+            q, ok = solve_ik(m, m.poses[k], q0)
+            if ok and clear_of_everything(m, q[:n], CLEAR_CONTACT):
+                found = q
+                break
+        if found is None:
+            first = k if first is None else first
+        else:
+            clear += 1
+            prev = found
+    return {"sampled": len(wps), "clear": clear, "first_blocked": first}
 
 
 def _draw_home(m: _Model, q_contact: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
