@@ -74,9 +74,17 @@ def hole_filled(mesh: trimesh.Trimesh, centre=(20.0, 0.0, -60.0), radius_mm: flo
     side = c[:, 1] > 0
     d = np.hypot(c[:, 0] - centre[0], c[:, 2] - centre[2])
     keep = ~(side & (d < radius_mm))
-    out = trimesh.Trimesh(mesh.vertices, mesh.faces[keep], process=False)
+    F = mesh.faces[keep]
+    # the hole's rim: directed edges of the kept faces whose reverse is missing; closed by a fan
+    # to the rim's centroid, wound like the surface (a scanner's flat fill)
+    e = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    have = {tuple(x) for x in e}
+    rim = np.array([x for x in e if (x[1], x[0]) not in have])
+    c = mesh.vertices[np.unique(rim)].mean(axis=0)
+    V = np.vstack([mesh.vertices, c])
+    fan = np.column_stack([rim[:, 1], rim[:, 0], np.full(len(rim), len(mesh.vertices))])
+    out = trimesh.Trimesh(V, np.vstack([F, fan]), process=False)
     out.remove_unreferenced_vertices()
-    trimesh.repair.fill_holes(out)
     return out
 
 

@@ -88,18 +88,19 @@ def _fibonacci_sphere(n: int) -> np.ndarray:
 
 
 SOLE_NORMAL_MM = 10.0  # face normals are averaged over this radius before scoring up directions
+SOLE_SCORE_FACES = 4000  # ... on at most this many faces
 
 
-def _smoothed_face_normals(mesh: trimesh.Trimesh, radius_mm: float) -> np.ndarray:
-    """Face normals averaged (by area) over the faces whose centroids are within ``radius_mm``."""
+def _smoothed_face_normals(mesh: trimesh.Trimesh, radius_mm: float, faces: np.ndarray) -> np.ndarray:
+    """Normals of ``faces`` averaged (by area) over all faces whose centroids are within ``radius_mm``."""
     from scipy.spatial import cKDTree
 
     c, a, n = mesh.triangles_center, mesh.area_faces, mesh.face_normals
-    lists = cKDTree(c).query_ball_point(c, r=radius_mm)
+    lists = cKDTree(c).query_ball_point(c[faces], r=radius_mm)
     counts = np.fromiter((len(nb) for nb in lists), dtype=np.int64, count=len(lists))
-    rows = np.repeat(np.arange(len(c)), counts)
+    rows = np.repeat(np.arange(len(faces)), counts)
     cols = np.fromiter((j for nb in lists for j in nb), dtype=np.int64, count=int(counts.sum()))
-    acc = np.zeros_like(n)
+    acc = np.zeros((len(faces), 3))
     np.add.at(acc, rows, a[cols, None] * n[cols])
     return acc / np.maximum(np.linalg.norm(acc, axis=1), 1e-300)[:, None]
 
@@ -110,16 +111,19 @@ def _sole_up(mesh: trimesh.Trimesh) -> np.ndarray:
     over ``SOLE_NORMAL_MM`` (10 mm, in the mesh's units scaled to mm: tread lugs, a welt's band and
     scan noise average out; on the raw normals a lugged outsole's welted side outscored its sole)
     — a last is left–right symmetric, so its sides score ≈ 0 and only the sole stands out —
-    refined by mean shift on the raw normals (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted
+    scored on at most ``SOLE_SCORE_FACES`` (4000) faces, evenly strided through the face list,
+    refined by mean shift on all raw normals (cones 20°, 10°, 5°, 3°: d ← minus the area-weighted
     mean normal of the faces inside the cone) onto the dominant flat tread."""
     dirs = _fibonacci_sphere(2000)
     n, a = mesh.face_normals, mesh.area_faces
-    ns = _smoothed_face_normals(mesh, SOLE_NORMAL_MM)
+    # scored on at most SOLE_SCORE_FACES faces, evenly strided (the score is an area sum)
+    sub = np.unique(np.linspace(0, len(a) - 1, min(len(a), SOLE_SCORE_FACES)).astype(np.int64))
+    ns = _smoothed_face_normals(mesh, SOLE_NORMAL_MM, sub)
     proj = ns @ dirs.T
     # a narrow cone: the tread is flat, the sides are curved (with 30° the tall flat side of a
     # boot shaft outscored its sole)
     cos15 = math.cos(math.radians(15))
-    score = a @ (proj < -cos15) - a @ (proj > cos15)  # down-facing minus up-facing area
+    score = a[sub] @ (proj < -cos15) - a[sub] @ (proj > cos15)  # down-facing minus up-facing area
     d = dirs[int(np.argmax(score))]
     for cone in (20.0, 10.0, 5.0, 3.0):
         sel = n @ (-d) > math.cos(math.radians(cone))
