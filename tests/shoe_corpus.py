@@ -8,7 +8,7 @@ says otherwise). All are deterministic (seeded). Lengths in mm.
   above the feather edge pushed out horizontally by 3 mm;
 - :func:`noisy`: vertex noise of a scan (σ = 0.2 mm along the vertex normals);
 - :func:`coarse` / :func:`remeshed`: the last tessellated coarsely (decimated) / every edge split
-  until ≤ 4 mm (re-meshed);
+  until ≤ 6 mm (re-meshed);
 - :func:`hole_filled`: a patch of the side cut out and closed by a flat fan (a scan's filled hole);
 - :func:`moved_in_metres`: rotated (y up, about 3° off the axes), moved and scaled to metres.
 """
@@ -62,7 +62,7 @@ def coarse(style: str = "derby") -> trimesh.Trimesh:
     return make_last(LastParams(style=style, stations=40, ring=28))
 
 
-def remeshed(mesh: trimesh.Trimesh, max_edge_mm: float = 4.0) -> trimesh.Trimesh:
+def remeshed(mesh: trimesh.Trimesh, max_edge_mm: float = 6.0) -> trimesh.Trimesh:
     V, F = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max_edge_mm)
     out = trimesh.Trimesh(V, F, process=True)
     return out

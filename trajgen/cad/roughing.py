@@ -180,7 +180,7 @@ def margin_line(
 
 
 def margin_line_over_ledges(
-    surface: Surface, feather: np.ndarray, margin_mm: float, substep_mm: float = 0.5
+    surface: Surface, feather: np.ndarray, margin_mm: float, substep_mm: float = 1.0
 ) -> np.ndarray:
     """The robust margin walk: like :func:`margin_line` on normals averaged over
     ``ROBUST_WALK_NORMAL_MM`` (the walk climbs a welt's ledge instead of stalling on it), and
@@ -390,6 +390,9 @@ def _derive(
     line, ds = resample_closed(line, 0.5)
     line = smooth_closed(line, (ROBUST_SMOOTH_MM if robust else 1.5) / ds)
     for _ in range(3):
+        if robust:  # each projection onto a creased surface (welt, lugs) brings kinks back
+            line, ds = resample_closed(line, 0.5)
+            line = smooth_closed(line, ROBUST_SMOOTH_MM / ds)
         line, ds = resample_closed(line, spacing_mm)
         line, _, _ = surface.project(line)
     line = _orient(line, start)
