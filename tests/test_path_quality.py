@@ -271,3 +271,42 @@ def test_a_sharp_corner_is_reported_as_the_paths_turn(tmp_path):
     # the same failure put down to a posture change reads differently
     msg2, _ = explain_failure(dict(at_corner[0], cause="posture", path_turn_deg=0.8), rep)
     assert "flip its posture" in msg2 and "0.8 deg" in msg2
+
+
+def test_batch_mesh_job_on_a_moved_export_runs_on_the_aligned_mesh(tmp_path, last):
+    """A mesh job whose mesh is a y-up, moved export: the path is derived in the last frame, the
+    aligned mesh becomes the job's workpiece (graded like the path), and run's frame check passes."""
+    from trajgen.batch import read_manifest
+    from trajgen.batch.worker import ALIGNED_LAST, prepare_cell, prepare_path
+    from trajgen.cell import load_cell
+    from trajgen.pathcheck import check_path_for_cell
+
+    data = tmp_path / "data"
+    (data / "cells").mkdir(parents=True)
+    src = CELLS / "pa10_roughing.yaml"
+    d = yaml.safe_load(src.read_text())
+    d["robot"]["urdf"] = str((src.parent / d["robot"]["urdf"]).resolve())
+    d["workpiece"]["mesh"] = str((src.parent / d["workpiece"]["mesh"]).resolve())
+    (data / "cells" / "pa10.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
+    raw = last.copy()
+    raw.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    raw.apply_translation([40.0, -25.0, 60.0])
+    raw.export(data / "shoe_y_up.stl")
+    man = data / "m.csv"
+    man.write_text("id,cell,mesh,operation,size,from_size,spacing_mm\n"
+                   "a,cells/pa10.yaml,shoe_y_up.stl,roughing,43,42,6\n")
+    job = read_manifest(man).jobs[0]
+    folder = tmp_path / "job"
+    folder.mkdir()
+    path = prepare_path(job, folder)
+    cell = prepare_cell(job, folder)
+    assert (folder / ALIGNED_LAST).is_file()
+    p = read_path(path)
+    assert "quality_coverage" in p.header and p.header["aligned_mesh"].startswith(ALIGNED_LAST)
+    c = load_cell(cell)
+    assert c.workpiece.mesh.file == (folder / "last.stl").resolve()  # the aligned mesh, graded 42 -> 43
+    check_path_for_cell(p, c, 7, path)  # on the graded aligned mesh (1 mm)
+    # the raw export as the cell's mesh would be refused: the path is not in its frame
+    raw.apply_scale(1e-3)
+    with pytest.raises(InputError, match="off the workpiece mesh"):
+        check_on_mesh(p, raw, path, "shoe_y_up.stl")
