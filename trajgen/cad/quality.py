@@ -19,9 +19,10 @@ Figures (lengths in mm, angles in degrees), for a path of m waypoints with arc l
 - ``self_intersection``: two waypoints closer than half the median spacing although at least
   ``max(10 · median, 5 mm)`` of arc apart (the path crosses or touches itself), or none.
 - ``coverage``: roughing loops only, with the mesh: the share of the outline that the loop
-  follows. The mesh's plan-view outline (its widest y on each side) is taken in 48 bins of
-  x over 2–98 % of the length; a side of a bin is covered when the loop has a point in the bin
-  on that side of the middle within ``COVERAGE_TOL_MM`` (20 mm) of the outline in y.
+  follows (its segments, sampled at 1 mm). The mesh's plan-view outline (its widest y on each
+  side) is taken in 48 bins of x over 2–98 % of the length; a side of a bin is covered when
+  the loop has a point in the bin on that side of the middle within ``COVERAGE_TOL_MM``
+  (20 mm) of the outline in y.
 - ``surface_distance_max_mm``: with the mesh, the largest distance of a waypoint from the
   surface (closest point).
 
@@ -269,6 +270,12 @@ def _outline(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 def outline_coverage(points: np.ndarray, mesh: trimesh.Trimesh) -> float:
     """Share (0–1) of the mesh's plan-view outline that a roughing loop follows (module doc)."""
     edges, ymin, ymax, mid = _outline(mesh)
+    loop = np.vstack([points, points[:1]])
+    seg = np.linalg.norm(np.diff(loop, axis=0), axis=1)
+    k = np.maximum(1, np.ceil(seg / 1.0).astype(int))  # the loop's segments at <= 1 mm
+    f = np.concatenate([np.arange(n) / n for n in k])
+    i = np.repeat(np.arange(len(seg)), k)
+    points = loop[i] + f[:, None] * (loop[i + 1] - loop[i])
     b = np.digitize(points[:, 0], edges) - 1
     covered = total = 0
     for k in range(COVERAGE_BINS):
