@@ -135,3 +135,21 @@ def test_what_is_not_a_shoe_is_refused(not_shoes, shape, tmp_path):
         assert why in res.output and f.name in res.output and "Traceback" not in res.output
         assert not (tmp_path / "r.csv").exists() and not (tmp_path / "t.csv").exists()
         assert not (tmp_path / "g.stl").exists()
+
+
+def test_raster_header_has_the_figures_and_outputs_never_overwrite_the_mesh(tmp_path):
+    mesh = tmp_path / "last.stl"
+    C.coarse().export(mesh)
+    before = mesh.read_bytes()
+    out = tmp_path / "toe.csv"
+    res = CliRunner().invoke(cli, ["path", "raster", str(mesh), "--region", "toe", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    h = read_path(out).header
+    assert _fig(h, "quality_normal_turn_max_deg_per_mm") <= DERIVED_LIMITS["raster"]["normal_turn_max_deg_per_mm"]
+    assert _fig(h, "quality_surface_distance_max_mm") <= 0.1 and "quality_gap_max_mm" in h
+    for args in (["path", "roughing", str(mesh), "--out", str(mesh)],
+                 ["path", "roughing", str(mesh), "--out", str(tmp_path / "r.csv"), "--mesh-out", str(mesh)],
+                 ["path", "raster", str(mesh), "--region", "toe", "--out", str(mesh)]):
+        res = CliRunner().invoke(cli, args)
+        assert res.exit_code == 2 and "names the input file" in res.output, res.output
+    assert mesh.read_bytes() == before
