@@ -153,3 +153,16 @@ def test_raster_header_has_the_figures_and_outputs_never_overwrite_the_mesh(tmp_
         res = CliRunner().invoke(cli, args)
         assert res.exit_code == 2 and "names the input file" in res.output, res.output
     assert mesh.read_bytes() == before
+
+
+def test_raster_on_the_lugged_outsole_averages_normals_over_the_footprint(corpus, tmp_path):
+    """The plain toe raster of the lugged, welted shoe turns its normals too fast near the
+    sole edge; the robust one (feather edge and membership on averaged normals, normals over a
+    10 mm footprint) passes the raster gate."""
+    out = tmp_path / "toe.csv"
+    res = CliRunner().invoke(cli, ["path", "raster", str(corpus["files"]["outsole_lugs_welt"]), "--region", "toe",
+                                   "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    h = read_path(out).header
+    assert h["derivation"].startswith("robust") and "failed the gate" in h["derivation"]
+    assert _fig(h, "quality_normal_turn_max_deg_per_mm") <= DERIVED_LIMITS["raster"]["normal_turn_max_deg_per_mm"]

@@ -35,12 +35,14 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..pathfile import PathData
 from .grading import grading_basis
-from .roughing import FRAME_NOTE, feather_edge
+from .roughing import FRAME_NOTE, ROBUST_NORMAL_MM, feather_edge
 from .surface import Surface, orthonormal_tangents, resample_closed, resample_open
 
 REGIONS = ("toe", "vamp", "quarter", "forepart", "upper")
 EDGE_CLEARANCE_MM = 5.0
 NORMAL_SMOOTHING_MM = 5.0
+ROBUST_FOOTPRINT_MM = 10.0  # robust raster: normals averaged over a tool's footprint (a roller's width)
+ROBUST_MEMBER_MM = 5.0  # ... and region membership tested on normals averaged over this radius
 _FAMILY = {"toe": 1, "vamp": 0, "quarter": 2, "forepart": 0}  # the plane normal axis per region
 _U_RANGE = {
     "toe": (0.78, 1.0),
@@ -54,11 +56,13 @@ _U_RANGE = {
 class UpperRegion:
     """Membership test for surface points in a named region of the upper (see module doc)."""
 
-    def __init__(self, mesh: trimesh.Trimesh, surface: Surface, region: str, file: str | None = None):
+    def __init__(
+        self, mesh: trimesh.Trimesh, surface: Surface, region: str, file: str | None = None, robust: bool = False
+    ):
         self.region = region
         self.surface = surface
         self.x0, self.x1 = float(mesh.bounds[0, 0]), float(mesh.bounds[1, 0])
-        fe = feather_edge(mesh, surface, file)
+        fe = feather_edge(mesh, surface, file, ROBUST_NORMAL_MM if robust else 0.0)
         self.feather_tree = cKDTree(fe)
         # sole line z_s(x): the lowest feather point in 5 mm bins of x, interpolated
         bins = np.arange(self.x0, self.x1 + 5.0, 5.0)
@@ -117,7 +121,13 @@ def _longest_run(loop: np.ndarray, inside: np.ndarray) -> np.ndarray | None:
 
 
 def _passes(
-    mesh: trimesh.Trimesh, surface: Surface, reg: UpperRegion, axis: int, spacing_mm: float, step_mm: float
+    mesh: trimesh.Trimesh,
+    surface: Surface,
+    reg: UpperRegion,
+    axis: int,
+    spacing_mm: float,
+    step_mm: float,
+    member_normal_mm: float = 0.0,
 ) -> list[np.ndarray]:
     """One pass per section plane (normal = axis), each the longest in-region run, CCW about the axis.
 
@@ -148,7 +158,7 @@ def _passes(
                 loop = loop[:-1]
             dense, _ = resample_closed(loop, min(0.5, step_mm / 2))
             dense = _ccw(dense, axis)
-            nrm = surface.normals(dense, 0.0)
+            nrm = surface.normals(dense, member_normal_mm)
             run = _longest_run(dense, reg.contains(dense, nrm))
             if run is None:
                 continue
@@ -169,6 +179,7 @@ def raster_path(
     speed_mm_s: float | None = None,
     file: str | None = None,
     feed: str = "travel",
+    derivation: str = "auto",
 ) -> PathData:
     """Zig-zag raster over ``region`` (``toe``, ``vamp``, ``quarter``, ``forepart``, ``upper``) of the last.
 
@@ -197,15 +208,48 @@ def raster_path(
         raise InputError(f"tilt_tol_deg must be in [0, 90), got {tilt_tol_deg}", file, key="tilt_tol_deg")
     if speed_mm_s is not None and not speed_mm_s > 0:
         raise InputError(f"speed must be > 0 mm/s, got {speed_mm_s}", file, key="speed")
+    if derivation not in ("auto", "plain", "robust"):
+        raise InputError(f"derivation must be auto, plain or robust, got '{derivation}'", file, key="derivation")
     surface = Surface(mesh)
+    args = (mesh, surface, region, spacing_mm, step_mm, tilt_tol_deg, speed_mm_s, file, feed)
+    if derivation != "auto":
+        return _raster(*args, robust=derivation == "robust")
+    from .quality import check_quality, path_quality
+
+    plain = _raster(*args, robust=False)
+    try:
+        check_quality(path_quality(plain, False, mesh), "raster", file)
+        return plain
+    except InputError as exc:
+        why = exc.detail
+    robust = _raster(*args, robust=True)
+    robust.header["derivation"] = (f"robust (feather edge on normals averaged over {ROBUST_NORMAL_MM:g} mm, "
+                                   f"normals over the tool footprint {ROBUST_FOOTPRINT_MM:g} mm); the plain raster "
+                                   f"failed the gate: {why}")
+    return robust
+
+
+def _raster(
+    mesh: trimesh.Trimesh,
+    surface: Surface,
+    region: str,
+    spacing_mm: float,
+    step_mm: float,
+    tilt_tol_deg: float | None,
+    speed_mm_s: float | None,
+    file: str | None,
+    feed: str,
+    robust: bool,
+) -> PathData:
+    """One derivation of :func:`raster_path` (plain or robust)."""
     if region == "upper":  # the quarters around the heel, then the forepart across the instep
         plan = [("quarter", 2), ("forepart", 0)]
     else:
         plan = [(region, _FAMILY[region])]
     passes: list[np.ndarray] = []
     for sub, axis in plan:
-        reg = UpperRegion(mesh, surface, sub, file)
-        passes += _passes(mesh, surface, reg, axis, spacing_mm, step_mm)
+        reg = UpperRegion(mesh, surface, sub, file, robust)
+        passes += _passes(mesh, surface, reg, axis, spacing_mm, step_mm, ROBUST_MEMBER_MM if robust else 0.0)
     if len(passes) < 2:
         raise InputError(
             f"region '{region}' gives fewer than 2 raster passes at spacing {spacing_mm} mm",
@@ -235,7 +279,7 @@ def raster_path(
             keep.append(i)
     pts = pts[keep]
     sign = sign[keep]
-    normals = surface.normals(pts, NORMAL_SMOOTHING_MM)
+    normals = surface.normals(pts, ROBUST_FOOTPRINT_MM if robust else NORMAL_SMOOTHING_MM)
     t = np.gradient(pts, axis=0)
     if feed == "pass":
         t = t / np.linalg.norm(t, axis=1)[:, None]
