@@ -96,6 +96,7 @@ class BatchJob:
     formats: list[str] | None = None
     derive: dict | None = None
     last: Path | None = None  # the job's own last, swapped into the cell's workpiece.mesh
+    grade_cell_mesh: bool = False  # no last and no workpiece 'cell': a graded path grades the cell's mesh
     where: str = ""  # manifest location for messages ("line 4", "jobs[3]")
 
     def settings(self) -> dict:
@@ -108,7 +109,9 @@ class BatchJob:
             "system": self.system if self.size is not None else None,
             "tool": self.tool,
             "formats": self.formats,
-            "workpiece": "job" if self.last is not None else "cell",
+            "workpiece": "job" if self.last is not None else (
+                "cell_graded" if self.grade_cell_mesh and self.size is not None and self.size != self.from_size
+                else "cell"),
         }
 
 
@@ -398,5 +401,5 @@ def _job(row: dict, where: str, root: Path, problems: list[str]) -> BatchJob | N
     return BatchJob(
         id=jid, cell=cell, path=path, mesh=mesh, operation=operation, size=size,
         from_size=from_size, system=system, tool=row.get("tool", "") or None, formats=formats,
-        derive=derive, last=last, where=where,
+        derive=derive, last=last, where=where, grade_cell_mesh=last is None and wp != "cell",
     )

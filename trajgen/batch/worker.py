@@ -102,8 +102,13 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     the size differs — so collisions are checked against the shoe being processed. The copy's
     other file references (URDF, package folders, tool and obstacle meshes) are made absolute
     (they were relative to the original cell's folder).
+
+    A graded path job without a last of its own (no ``model``, ``workpiece`` not ``cell``)
+    grades the cell's own ``workpiece.mesh`` with it: the path was on that mesh, so the graded
+    path lies on the graded mesh (``trajgen run`` checks that they are in one frame).
     """
-    if job.last is None:
+    graded = job.size is not None and job.from_size is not None and job.size != job.from_size
+    if job.last is None and not (job.grade_cell_mesh and graded):
         return job.cell
     import yaml
 
@@ -129,7 +134,14 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     for item in [*tools.values(), *obstacles]:
         if isinstance(item, dict) and "mesh" in item:
             item["mesh"] = absolute(item["mesh"])
-    last = job.last
+    last, scale = job.last, 1.0
+    if last is None:  # the cell's own workpiece mesh, graded with the path
+        wp_mesh = data["workpiece"].get("mesh")
+        if not isinstance(wp_mesh, str):
+            return job.cell
+        last = Path(absolute(wp_mesh))
+        scale = 1000.0 if data["workpiece"].get("mesh_units") == "m" else 1.0
+    source = last
     if job.mesh is not None and job.last == job.mesh and (folder / ALIGNED_LAST).is_file():
         last = folder / ALIGNED_LAST  # the path was derived on the aligned mesh
     if job.size is not None and job.size != job.from_size:
@@ -142,9 +154,10 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
             mesh = trimesh.load(last, force="mesh")
         except Exception as exc:  # trimesh raises many kinds on a bad file
             raise InputError(f"cannot load the last mesh: {exc}", last) from None
-        graded = grade_mesh(mesh, job.from_size, job.size, job.system)
+        mesh.apply_scale(scale)
+        graded_mesh = grade_mesh(mesh, job.from_size, job.size, job.system)
         last = folder / "last.stl"
-        atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded))
+        atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded_mesh))
     # relative to the copy: the folder is renamed into place after the run
     data["workpiece"]["mesh"] = last.name if last.parent == folder else str(last)
     data["workpiece"]["mesh_units"] = "mm"
@@ -152,9 +165,10 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     graded_note = ""
     if last.name == ALIGNED_LAST:
         graded_note = ", moved into the last frame"
-    elif last != job.last:
+    elif last != source:
         graded_note = f", graded {job.system.upper()} {job.from_size:g} -> {job.size:g}"
-    note = f"# {job.cell.name} with the job's own last as workpiece.mesh ({job.last.name}{graded_note})\n"
+    whose = "the job's own last" if job.last is not None else "the cell's workpiece mesh graded with the path"
+    note = f"# {job.cell.name} with {whose} as workpiece.mesh ({source.name}{graded_note})\n"
     atomic_write_text(out, note + yaml.safe_dump(data, sort_keys=False))
     return out
 
