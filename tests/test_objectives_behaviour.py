@@ -53,7 +53,8 @@ def straight_path_from_home(tmp_path: Path, cell: Path, home_deg, step_m, count:
 
 
 def integrate(cell: Path, path: Path, objectives: list[str]):
-    s = build_setup(JobRequest(cell, path, Path("unused"), objectives=objectives))
+    # a synthetic straight path that leaves the last: the pre-run frame check would refuse it
+    s = build_setup(JobRequest(cell, path, Path("unused"), objectives=objectives, check_path=False))
     return s, s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds)
 
 

@@ -109,7 +109,8 @@ def build_setup(req) -> Setup:
         jerk=rs.jerk_rad_s3,
         source=cell.file,
     )
-    check_path_for_cell(path, cell, robot.n, req.path)  # frames it can follow, on its workpiece mesh
+    if getattr(req, "check_path", True):  # frames it can follow, on its workpiece mesh
+        check_path_for_cell(path, cell, robot.n, req.path)
     tool = build_tool(spec, req.tool_type)
     if cell.robot_holds == "workpiece":
         task = ContactTask(robot, tool, "workpiece", cell.workpiece.mount, spec.pose, spec.feed_angle, spec.tilt)

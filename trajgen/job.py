@@ -47,6 +47,7 @@ class JobRequest:
     strategy: str | None = None  # override optimize.strategy
     tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
     verify: bool = True
+    check_path: bool = True  # trajgen.pathcheck before the run (off only for synthetic test paths)
 
 
 @dataclass
