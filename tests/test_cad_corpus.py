@@ -149,7 +149,8 @@ def test_raster_header_has_the_figures_and_outputs_never_overwrite_the_mesh(tmp_
     assert _fig(h, "quality_surface_distance_max_mm") <= 0.1 and "quality_gap_max_mm" in h
     for args in (["path", "roughing", str(mesh), "--out", str(mesh)],
                  ["path", "roughing", str(mesh), "--out", str(tmp_path / "r.csv"), "--mesh-out", str(mesh)],
-                 ["path", "raster", str(mesh), "--region", "toe", "--out", str(mesh)]):
+                 ["path", "raster", str(mesh), "--region", "toe", "--out", str(mesh)],
+                 ["grade", str(mesh), "--from-size", "42", "--to-size", "44", "--out", str(mesh)]):
         res = CliRunner().invoke(cli, args)
         assert res.exit_code == 2 and "names the input file" in res.output, res.output
     assert mesh.read_bytes() == before

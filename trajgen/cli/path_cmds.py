@@ -220,6 +220,7 @@ def grade(
     """Grade a path file (CSV) or a last mesh (STL, OBJ, PLY) from --from-size to --to-size."""
     if not source.is_file():
         raise InputError("file not found", source)
+    _not_an_input(out, [source] + ([last] if last is not None else []), "--out")
     if source.suffix.lower() in MESH_SUFFIXES:
         if out.suffix.lower() != ".stl":
             raise InputError(f"a graded mesh is written as STL; expected --out *.stl, got '{out.name}'", out)
