@@ -8,7 +8,7 @@ says otherwise). All are deterministic (seeded). Lengths in mm.
   above the feather edge pushed out horizontally by 3 mm;
 - :func:`noisy`: vertex noise of a scan (σ = 0.2 mm along the vertex normals);
 - :func:`coarse` / :func:`remeshed`: the last tessellated coarsely (decimated) / every edge split
-  until ≤ 4 mm (re-meshed);
+  until ≤ 6 mm (re-meshed);
 - :func:`hole_filled`: a patch of the side cut out and closed by a flat fan (a scan's filled hole);
 - :func:`moved_in_metres`: rotated (y up, about 3° off the axes), moved and scaled to metres.
 """
@@ -62,7 +62,7 @@ def coarse(style: str = "derby") -> trimesh.Trimesh:
     return make_last(LastParams(style=style, stations=40, ring=28))
 
 
-def remeshed(mesh: trimesh.Trimesh, max_edge_mm: float = 4.0) -> trimesh.Trimesh:
+def remeshed(mesh: trimesh.Trimesh, max_edge_mm: float = 6.0) -> trimesh.Trimesh:
     V, F = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max_edge_mm)
     out = trimesh.Trimesh(V, F, process=True)
     return out
@@ -74,9 +74,17 @@ def hole_filled(mesh: trimesh.Trimesh, centre=(20.0, 0.0, -60.0), radius_mm: flo
     side = c[:, 1] > 0
     d = np.hypot(c[:, 0] - centre[0], c[:, 2] - centre[2])
     keep = ~(side & (d < radius_mm))
-    out = trimesh.Trimesh(mesh.vertices, mesh.faces[keep], process=False)
+    F = mesh.faces[keep]
+    # the hole's rim: directed edges of the kept faces whose reverse is missing; closed by a fan
+    # to the rim's centroid, wound like the surface (a scanner's flat fill)
+    e = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    have = {tuple(x) for x in e}
+    rim = np.array([x for x in e if (x[1], x[0]) not in have])
+    c = mesh.vertices[np.unique(rim)].mean(axis=0)
+    V = np.vstack([mesh.vertices, c])
+    fan = np.column_stack([rim[:, 1], rim[:, 0], np.full(len(rim), len(mesh.vertices))])
+    out = trimesh.Trimesh(V, np.vstack([F, fan]), process=False)
     out.remove_unreferenced_vertices()
-    trimesh.repair.fill_holes(out)
     return out
 
 

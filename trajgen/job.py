@@ -55,6 +55,7 @@ class JobRequest:
     staged: bool = True
     on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
     name: str | None = None  # the job's name in report.html (default: the name of ``out``)
+    check_path: bool = True  # trajgen.pathcheck before the run (off only for synthetic test paths)
 
 
 @dataclass

@@ -102,17 +102,19 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     the size differs — so collisions are checked against the shoe being processed. The copy's
     other file references (URDF, package folders, tool and obstacle meshes) are made absolute
     (they were relative to the original cell's folder).
+
+    A graded path job without a last of its own (no ``model``, ``workpiece`` not ``cell``)
+    grades the cell's own ``workpiece.mesh`` with it: the path was on that mesh, so the graded
+    path lies on the graded mesh (``trajgen run`` checks that they are in one frame).
     """
-    graded = job.size is not None and job.size != job.from_size
-    if job.last is None and not graded:
+    graded = job.size is not None and job.from_size is not None and job.size != job.from_size
+    if job.last is None and not (job.grade_cell_mesh and graded):
         return job.cell
     import yaml
 
-    from ..cell import read_yaml
-
     try:
-        data = read_yaml(job.cell)  # bounded in size, depth and aliases (docs/limits.md)
-    except InputError:
+        data = yaml.safe_load(job.cell.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return job.cell  # run_job reports the bad cell with its line
     if not isinstance(data, dict) or not isinstance(data.get("workpiece"), dict):
         return job.cell
@@ -132,19 +134,17 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     for item in [*tools.values(), *obstacles]:
         if isinstance(item, dict) and "mesh" in item:
             item["mesh"] = absolute(item["mesh"])
-    last = job.last
-    scale = 1.0
-    if last is None:
-        # a graded path on the cell's own last: the mesh is graded with it, or the path would lie
-        # off its workpiece (and collisions would be checked against the wrong size)
+    last, scale = job.last, 1.0
+    if last is None:  # the cell's own workpiece mesh, graded with the path
         wp_mesh = data["workpiece"].get("mesh")
         if not isinstance(wp_mesh, str):
             return job.cell
-        last = (base / wp_mesh).resolve()
+        last = Path(absolute(wp_mesh))
         scale = 1000.0 if data["workpiece"].get("mesh_units") == "m" else 1.0
+    source = last
     if job.mesh is not None and job.last == job.mesh and (folder / ALIGNED_LAST).is_file():
         last = folder / ALIGNED_LAST  # the path was derived on the aligned mesh
-    if graded:
+    if job.size is not None and job.size != job.from_size:
         import trimesh
 
         from ..cad.grading import grade_mesh
@@ -154,8 +154,7 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
             mesh = trimesh.load(last, force="mesh")
         except Exception as exc:  # trimesh raises many kinds on a bad file
             raise InputError(f"cannot load the last mesh: {exc}", last) from None
-        if scale != 1.0:
-            mesh.apply_scale(scale)
+        mesh.apply_scale(scale)
         graded_mesh = grade_mesh(mesh, job.from_size, job.size, job.system)
         last = folder / "last.stl"
         atomic_write_bytes(last, trimesh.exchange.stl.export_stl(graded_mesh))
@@ -166,10 +165,10 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     graded_note = ""
     if last.name == ALIGNED_LAST:
         graded_note = ", moved into the last frame"
-    elif last != job.last:
+    elif last != source:
         graded_note = f", graded {job.system.upper()} {job.from_size:g} -> {job.size:g}"
-    src_name = job.last.name if job.last is not None else "the cell's own last"
-    note = f"# {job.cell.name} with the job's own last as workpiece.mesh ({src_name}{graded_note})\n"
+    whose = "the job's own last" if job.last is not None else "the cell's workpiece mesh graded with the path"
+    note = f"# {job.cell.name} with {whose} as workpiece.mesh ({source.name}{graded_note})\n"
     atomic_write_text(out, note + yaml.safe_dump(data, sort_keys=False))
     return out
 
@@ -191,7 +190,7 @@ def execute(job: BatchJob, folder: Path, key: str, inputs: dict) -> dict:
         stage = "run"
         html = bool(inputs.get("options", {}).get("report_html", True))
         res = run_job(JobRequest(cell=cell, path=path, out=folder, tool=job.tool, formats=job.formats,
-                                 report_html=html, staged=False, name=job.id))  # folder: our temporary one
+                                 report_html=html))
         rec["status"] = res.status
         rec["message"] = res.message
         rec["kind"] = ";".join(sorted({f.get("kind", "?") for f in res.report.get("failures", [])}))
