@@ -100,3 +100,10 @@ def test_ties_are_deterministic():
     layers = [Layer(i, np.zeros((3, 1)), np.zeros(3)) for i in range(4)]
     E = layer_edges(layers, [np.array([1.0])] * 3, np.array([1.0]))
     assert best_sequence(layers, E).indices == [0, 0, 0, 0]
+
+
+def test_a_layer_without_samples_has_no_sequence():
+    """No IK branch at a layer (nothing to sample there): no sequence, and the chain breaks before it."""
+    layers = [Layer(0, np.zeros((2, 1)), np.zeros(2)), Layer(1, np.zeros((0, 1)), np.zeros(0))]
+    sol = best_sequence(layers, [np.zeros((2, 0))])
+    assert sol.indices is None and sol.reached == 0

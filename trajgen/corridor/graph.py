@@ -78,8 +78,10 @@ def best_sequence(layers: list[Layer], edge_costs: list[np.ndarray]) -> Solution
     so a search that changes node costs (lazy collision checks) computes them once.
     Ties are broken by the lowest sample index, so the result is deterministic.
     """
-    if not layers:
-        return Solution(None, np.inf, -1)
+    if not layers or any(len(lay) == 0 for lay in layers):
+        # a layer without samples (no IK branch was found at all): no sequence
+        empty = next((i for i, lay in enumerate(layers) if len(lay) == 0), 0)
+        return Solution(None, np.inf, empty - 1)
     value = np.asarray(layers[0].cost, dtype=float).copy()
     back: list[np.ndarray] = []
     reached = 0 if np.isfinite(value).any() else -1

@@ -415,7 +415,7 @@ class CorridorSearch:
             r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach))), rv])
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
-        E = layer_edges(self._layers(samples, wps), reach, weight)
+        E = layer_edges(self._layers(samples, wps), reach, weight) if tracks else []
         sol, rounds = self._lazy_solve(samples, wps, poses, E)
         stats = {
             "layers": len(wps),
