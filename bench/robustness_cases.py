@@ -12,6 +12,11 @@ What is drawn, per case (``describe_design()`` prints the table):
   and Franka Panda of the ``example-robot-data`` package (a dev dependency; its URDFs'
   ``package://`` mesh URIs resolve with ``robot.package_dirs`` = the package's ``share``
   folder). The Panda's finger joints are locked (``robot.joints`` lists the arm's seven).
+  ``robot.srdf`` is the package's SRDF where it ships one for that URDF (``panda.srdf``,
+  ``ur5.srdf``: their ``<disable_collisions>`` pairs are not checked); the UR10, the PA-10 and
+  the IRB 1600 have none and use trajgen's automatic rule (``trajgen/selfcollision.py``). The
+  package's ``ur5.srdf`` is not used for the UR10: MoveIt's own UR10 configuration disables
+  other pairs, so it would be a claim about another robot's meshes.
 * **workpiece**: one of the three parametric lasts of ``cad_samples/`` at a size drawn around
   its own (graded with ``trajgen.cad.grading``: the mesh with ``grade_mesh``, the path with
   ``grade_path``), held 60 mm out of the flange at a random turn about the flange axis.
@@ -83,6 +88,7 @@ class RobotModel:
     velocity_deg_s: tuple[float, ...] | None = None
     acceleration_deg_s2: tuple[float, ...] | None = None
     jerk_deg_s3: tuple[float, ...] | None = None
+    srdf: Path | None = None  # robot.srdf of the cell (None: trajgen's automatic rule)
 
 
 def erd_share() -> Path | None:
@@ -118,7 +124,8 @@ def robot_models() -> dict[str, RobotModel]:
     if share is not None:
         rb = share / ERD / "robots"
         ur = rb / "ur_description" / "urdf"
-        out["ur5"] = RobotModel("ur5", ur / "ur5_robot.urdf", "tool0", 0.85, 0.089, 0.4, (share,))
+        out["ur5"] = RobotModel("ur5", ur / "ur5_robot.urdf", "tool0", 0.85, 0.089, 0.4, (share,),
+                                srdf=rb / "ur_description" / "srdf" / "ur5.srdf")
         out["ur10"] = RobotModel("ur10", ur / "ur10_robot.urdf", "tool0", 1.25, 0.128, 0.2, (share,))
         out["panda"] = RobotModel(
             "panda",
@@ -130,6 +137,7 @@ def robot_models() -> dict[str, RobotModel]:
             (share,),
             joints=tuple(f"panda_joint{i}" for i in range(1, 8)),
             locked_deg=(("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)),
+            srdf=rb / "panda_description" / "srdf" / "panda.srdf",
         )
     return out
 
@@ -285,6 +293,8 @@ def cell_dict(model: RobotModel, case_name: str, kind: str, tool_xyz: list[float
         robot["package_dirs"] = [str(p) for p in model.package_dirs]
     robot["base"] = {"xyz": [0, 0, round(model.base_z * 1e3, 3)], "rpy_deg": [0, 0, 0]}
     robot["flange"] = model.flange
+    if model.srdf is not None and model.srdf.is_file():
+        robot["srdf"] = str(model.srdf)
     if model.joints is not None:
         robot["joints"] = list(model.joints)
     if model.locked_deg:

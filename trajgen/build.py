@@ -27,6 +27,7 @@ from .pathcheck import check_path_for_cell
 from .pathfile import PathData, read_path
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
+from .selfcollision import cell_disabled_links
 from .tools import AxisymmetricTool, CylinderTool, PointTool, TorusTool, VirtualMechanism
 
 
@@ -180,6 +181,8 @@ def build_setup(req) -> Setup:
     feed = np.full(len(path), cell.process.feed_speed) if path.speed is None else path.speed * 1e-3
     hashes = {"cell": sha256_file(cell.file), "path": sha256_file(Path(req.path))}
     extra_inputs["urdf"] = {"file": robot.urdf.name, "sha256": sha256_file(robot.urdf)}
+    if cell.robot.srdf is not None:
+        extra_inputs["srdf"] = {"file": cell.robot.srdf.name, "sha256": sha256_file(cell.robot.srdf)}
     if cell.workpiece.mesh is not None:
         extra_inputs["workpiece_mesh"] = {
             "file": cell.workpiece.mesh.file.name,
@@ -294,7 +297,8 @@ def build_scene(cell: Cell, spec: ToolSpec, tool: VirtualMechanism, robot: Robot
     allowed = {frozenset(p) for p in opt.allowed_contacts}
     _check_contact_names(cell, opt.allowed_contacts, robot, fixed, attached)
     return CollisionScene.build(
-        robot, cell.obstacles, attached, fixed, allowed, opt.clearance_influence, source=cell.file
+        robot, cell.obstacles, attached, fixed, allowed, opt.clearance_influence, source=cell.file,
+        disabled_links=cell_disabled_links(cell, robot),
     )
 
 

@@ -163,6 +163,7 @@ class RobotSpec:
     acceleration_rad_s2: np.ndarray | None
     jerk_rad_s3: np.ndarray | None
     xacro_args: dict[str, str] = field(default_factory=dict)  # robot.urdf is a .xacro: its arguments
+    srdf: Path | None = None  # robot.srdf: its <disable_collisions> pairs are not checked
 
 
 @dataclass
@@ -550,6 +551,7 @@ def _robot(s: _Section) -> RobotSpec:
     s.allow(
         "urdf", "package_dirs", "base", "flange", "joints", "locked_deg", "home_deg",
         "velocity_limits_deg_s", "acceleration_limits_deg_s2", "jerk_limits_deg_s3", "notes", "xacro_args",
+        "srdf",
     )
     urdf = s.file_path("urdf")
     xacro_args = _xacro_args(s, urdf)
@@ -586,6 +588,7 @@ def _robot(s: _Section) -> RobotSpec:
         acceleration_rad_s2=None if acc is None else np.radians(acc),
         jerk_rad_s3=None if jerk is None else np.radians(jerk),
         xacro_args=xacro_args,
+        srdf=s.file_path("srdf", required=False),
     )
 
 

@@ -47,6 +47,7 @@ from .errors import InputError
 from .fileio import atomic_write_bytes, atomic_write_text
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
+from .selfcollision import cell_disabled_links
 from .tools import VirtualMechanism
 
 PNG = "cell_check.png"
@@ -181,7 +182,8 @@ def _home_scene(cell: Cell, robot: Robot, in_use: str) -> HomeScene:
             fixed.append(FixedBody("workpiece", wp_mesh, wp.pose, file=wp.mesh.file))
     opt = cell.optimize
     scene = CollisionScene.build(robot, cell.obstacles, attached, fixed, {frozenset(p) for p in opt.allowed_contacts},
-                                 opt.clearance_influence, source=cell.file)
+                                 opt.clearance_influence, source=cell.file,
+                                 disabled_links=cell_disabled_links(cell, robot))
     exempt = {frozenset(("workpiece", in_use))} if wp.mesh is not None else set()
     return HomeScene(scene, exempt, in_use)
 

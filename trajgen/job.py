@@ -303,6 +303,8 @@ def _base_report(req: JobRequest, inputs: dict, status: str, setup: Setup | None
             "manipulability_min": st.manipulability_min,
             "max_joint_step_deg": math.degrees(st.max_joint_step),
         }
+        if setup.scene is not None:  # the robot's own link pairs left out (SRDF / always in contact)
+            rep["scene"] = {"skipped_pairs": list(getattr(setup.scene, "skipped_pairs", []))}
     return rep
 
 

@@ -26,7 +26,9 @@ Pairs checked (names a|b, a is the moving body):
   changes their distance: e.g. the robot's base link standing on a table); the intended
   contact — an attached body and a fixed body that are both marked ``process=True`` (the
   workpiece and the process tool in use, or the tool on the flange and the fixed workpiece);
-  and every pair named in ``allowed_pairs`` (a set of ``frozenset({name_a, name_b})``).
+  every pair named in ``allowed_pairs`` (a set of ``frozenset({name_a, name_b})``); and the
+  robot's own link pairs of its SRDF (``disabled_links``) or, without one, those always in
+  contact by design (:mod:`trajgen.selfcollision`), listed in :attr:`CollisionScene.skipped_pairs`.
 
 Geometry versions. A mesh body has two fcl geometries:
 
@@ -87,6 +89,7 @@ __all__ = [
 ]
 
 _CACHE_SLACK = 1e-6  # m: GJK tolerance allowance of the distance cache
+_ALWAYS_CACHE: dict[tuple, frozenset[frozenset[int]]] = {}  # the automatic self-pair rule, per robot
 
 _KIND_WORDS = {"link": "link", "attached": "held body", "obstacle": "obstacle", "fixed": "fixed body"}
 
@@ -171,6 +174,7 @@ class _Body:
     aabb_hi: np.ndarray | None = None
     mesh: trimesh.Trimesh | None = None  # closed meshes only (containment test)
     is_sphere: bool = False
+    link: str = ""  # the URDF link of a robot link's geometry
 
 
 def load_mesh(ref: MeshRef, source: str | Path | None = None, key: str | None = None) -> trimesh.Trimesh:
@@ -268,6 +272,7 @@ class CollisionScene:
         simplify: str = "hull",
         hull_max_volume_ratio: float = 1.5,
         require_watertight: bool = True,
+        disabled_links: Iterable[frozenset[str]] | None = None,
     ) -> CollisionScene:
         """Build the scene.
 
@@ -293,6 +298,10 @@ class CollisionScene:
             Attached meshes (the held workpiece) must be closed; small holes are filled with
             trimesh's ``fill_holes`` first, and an :class:`InputError` is raised if the mesh is
             still open (a penetration of an open surface has no inside).
+        disabled_links:
+            URDF link name pairs never checked against each other (the robot's SRDF
+            ``<disable_collisions>``, see :mod:`trajgen.selfcollision`). None: the automatic
+            rule leaves out the link pairs that are always in contact.
         """
         if simplify not in ("hull", "none"):
             raise ValueError("simplify must be 'hull' or 'none'")
@@ -310,6 +319,7 @@ class CollisionScene:
         for go in robot.collision_model.geometryObjects:
             name = re.sub(r"_\d+$", "", go.name)
             body = self._link_body(go, name, urdf, source)
+            body.link = robot.model.frames[go.parentFrame].name
             self._bodies.append(body)
         # attached bodies
         fr = robot.model.frames[robot.flange_frame]
@@ -343,9 +353,44 @@ class CollisionScene:
                 b.fast.setTransform(fcl.Transform(pose.rotation, pose.translation))
                 if b.exact is not b.fast:
                     b.exact.setTransform(fcl.Transform(pose.rotation, pose.translation))
-        self._make_pairs({frozenset(p) for p in allowed_pairs})
+        allowed = {frozenset(p) for p in allowed_pairs}
+        srdf = None if disabled_links is None else {frozenset(p) for p in disabled_links}
+        self._make_pairs(allowed, srdf or set())
+        if srdf is None:
+            always = self._always_colliding()
+            if always:
+                self._make_pairs(allowed, set(), always)
         self._make_motion_bounds()
         return self
+
+    def _always_colliding(self) -> set[frozenset[int]]:
+        """Link pairs always in contact by design (the automatic rule of :mod:`trajgen.selfcollision`)."""
+        from .selfcollision import AUTO_TOLERANCE, always_colliding
+
+        robot = self.robot
+        links = [k for k, b in enumerate(self._bodies) if b.kind == "link"]
+        model = robot.model
+        key = (
+            str(robot.urdf), tuple(self._bodies[k].name for k in links),
+            np.array([p.homogeneous for p in model.jointPlacements]).tobytes(),
+            np.array([go.placement.homogeneous for go in robot.collision_model.geometryObjects]).tobytes(),
+            tuple(go.meshPath for go in robot.collision_model.geometryObjects),
+            robot.lower.tobytes(), robot.upper.tobytes(), np.asarray(robot.home, dtype=float).tobytes(),
+        )
+        hit = _ALWAYS_CACHE.get(key)
+        if hit is None:
+            self.update(robot.home)
+            cand = []
+            for k in self._candidates(AUTO_TOLERANCE).tolist():
+                i, j = int(self._pairs_a[k]), int(self._pairs_b[k])
+                if self._bodies[i].kind == "link" and self._bodies[j].kind == "link" \
+                        and self._pair_distance(i, j, True).distance <= AUTO_TOLERANCE:
+                    cand.append((i, j))
+            hit = frozenset(frozenset(p) for p in always_colliding(self, cand))
+            _ALWAYS_CACHE[key] = hit
+            self._q = self._ql = self._bounds_at = None  # placement state of the samples: forget it
+            self._placed.clear()
+        return set(hit)
 
     def _link_body(self, go: pin.GeometryObject, name: str, urdf: Path, source) -> _Body:
         import coal  # shape parameters only; coal is never used for queries
@@ -445,8 +490,10 @@ class CollisionScene:
         parents = self.robot.model.parents
         return ja == jb or parents[ja] == jb or parents[jb] == ja
 
-    def _make_pairs(self, allowed: set[frozenset[str]]) -> None:
+    def _make_pairs(self, allowed: set[frozenset[str]], srdf: set[frozenset[str]],
+                    always: set[frozenset[int]] = frozenset()) -> None:
         A, B = [], []
+        skipped: set[tuple[str, str, str]] = set()
         bodies = self._bodies
         for i, a in enumerate(bodies):
             for j, b in enumerate(bodies):
@@ -465,6 +512,10 @@ class CollisionScene:
                     continue  # the intended contact
                 if kinds == {"link"} and self._adjacent(a.joint, b.joint):
                     continue
+                if kinds == {"link"} and (frozenset((a.link, b.link)) in srdf or frozenset((i, j)) in always):
+                    why = "srdf" if frozenset((a.link, b.link)) in srdf else "always_colliding"
+                    skipped.add((*sorted((a.name, b.name)), why))
+                    continue
                 if kinds == {"link", "attached"} and a.joint == b.joint:
                     continue  # the link the body is attached to
                 # the moving body first
@@ -478,6 +529,9 @@ class CollisionScene:
                 B.append(j_)
         self._pairs_a = np.array(A, dtype=int)
         self._pairs_b = np.array(B, dtype=int)
+        self.skipped_pairs: list[dict[str, str]] = [
+            {"a": a, "b": b, "reason": why} for a, b, why in sorted(skipped)
+        ]
         self._radius = np.array([b.radius for b in bodies])
         self._ra = self._radius[self._pairs_a]
         self._lo = np.array([b.aabb_lo if b.joint == 0 else np.zeros(3) for b in bodies]).reshape(-1, 3)

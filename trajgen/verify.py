@@ -501,6 +501,8 @@ def _check_hashes_after_build(setup, report: dict, res: VerifyResult) -> None:
     files = {"urdf": setup.robot.urdf}
     if setup.cell.workpiece.mesh is not None:
         files["workpiece_mesh"] = setup.cell.workpiece.mesh.file
+    if setup.cell.robot.srdf is not None:
+        files["srdf"] = setup.cell.robot.srdf
     for key, p in files.items():
         item = report["inputs"].get(key)
         if not isinstance(item, dict) or "sha256" not in item:
