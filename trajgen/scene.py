@@ -384,7 +384,7 @@ class CollisionScene:
             for k in self._candidates(AUTO_TOLERANCE).tolist():
                 i, j = int(self._pairs_a[k]), int(self._pairs_b[k])
                 if self._bodies[i].kind == "link" and self._bodies[j].kind == "link" \
-                        and self._pair_distance(i, j, True).distance <= AUTO_TOLERANCE:
+                        and self._touching(i, j, AUTO_TOLERANCE):
                     cand.append((i, j))
             hit = frozenset(frozenset(p) for p in always_colliding(self, cand))
             _ALWAYS_CACHE[key] = hit
@@ -489,6 +489,15 @@ class CollisionScene:
     def _adjacent(self, ja: int, jb: int) -> bool:
         parents = self.robot.model.parents
         return ja == jb or parents[ja] == jb or parents[jb] == ja
+
+    def _touching(self, i: int, j: int, tolerance: float) -> bool:
+        """Are bodies i and j (exact geometry, at the current placement) in contact or closer than
+        ``tolerance``? ``fcl.collide`` first: a deep penetration's signed distance (EPA) is slow,
+        and fcl's distance of two concentric spheres does not return."""
+        oa, ob = self._place(i, True), self._place(j, True)
+        if fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()):
+            return True
+        return tolerance > 0.0 and self._pair_distance(i, j, True).distance <= tolerance
 
     def _make_pairs(self, allowed: set[frozenset[str]], srdf: set[frozenset[str]],
                     always: set[frozenset[int]] = frozenset()) -> None:

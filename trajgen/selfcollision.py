@@ -98,7 +98,7 @@ def always_colliding(
     for q in Q:
         scene.update(q)
         for pair in list(misses):
-            if scene._pair_distance(pair[0], pair[1], True).distance > tolerance:
+            if not scene._touching(pair[0], pair[1], tolerance):
                 misses[pair] += 1
                 if misses[pair] > allowed_misses:
                     del misses[pair]
