@@ -68,6 +68,10 @@ def test_generated_cells_load_untuned_with_a_clear_home_and_a_reachable_tool(gen
             {"pa10": "pa10", "abb_irb1600": "abb", "ur5": "ur5", "ur10": "ur10", "panda": "panda"}[c.robot]
         )
         assert len(setup.poses) == c.waypoints > 100
+        # the package's SRDF where it ships one for the URDF; the others use the automatic rule
+        srdf = {"panda": "panda.srdf", "ur5": "ur5.srdf"}.get(c.robot)
+        assert (setup.cell.robot.srdf.name if setup.cell.robot.srdf else None) == srdf, c.index
+        assert {p["reason"] for p in scene.skipped_pairs} == ({"srdf"} if srdf else set()), c.index
         # home: within the limits, no collision in the job's scene (build_setup checked it too)
         home = np.radians(c.home_deg)
         np.testing.assert_allclose(robot.home, home)
