@@ -81,9 +81,10 @@ def test_disc_out_of_reach_is_not_converged_without_program(tmp_path, roughing_c
     rep = json.loads((out / "report.json").read_text())
     assert rep["status"] == "not_converged"
     kinds = {f["kind"] for f in rep["failures"]}
-    assert "unreachable" in kinds
-    f = next(f for f in rep["failures"] if f["kind"] == "unreachable")
-    assert f["waypoint"] == 0 and f["value"] > f["threshold"]
+    # the global search found no sample that reaches the path: infeasible, limited by reach
+    assert kinds == {"infeasible"} and rep["global_search"]["diagnosis"] == "infeasible"
+    f = rep["failures"][0]
+    assert f["limiting"] == "unreachable" and f["waypoint"] == 0 and f["last_waypoint"] == 9
     assert not (out / "program.csv").exists()
     assert not any(p.name.startswith("program") for p in out.iterdir())
     assert not any(p.name.endswith(".tmp") for p in out.iterdir())

@@ -43,6 +43,7 @@ def jobs(tmp_path_factory):
 
     def move_disc(d):
         d["tools"]["disc"]["pose"]["xyz"] = [2500, 0, 300]
+        d["optimize"]["global_search"] = "off"  # the local stage's own failures (infeasible: test_corridor_search)
 
     far = write_cell_variant(tmp, CELL, move_disc)
     nc = tmp / "not_converged"
@@ -165,7 +166,8 @@ def test_not_converged_report_explains_failures(jobs):
     assert "not_converged" in text
     for f in rep["failures"]:
         assert f"<b>{f['kind']}</b>" in text
-    assert text.count("What to try") == len(rep["failures"])
+    # failures of the same kind and advice share one advice list
+    assert len({f["kind"] for f in rep["failures"]}) <= text.count("What to try") <= len(rep["failures"])
     # concrete, cell-specific advice: the keys to change
     for hint in ("tools.disc.pose", "tilt_tolerance_deg", "workpiece.mount", "optimize.seeds"):
         assert hint in text, hint

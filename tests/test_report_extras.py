@@ -75,6 +75,7 @@ def nc_job(tmp_path_factory):
     def move_disc(d):
         d["tools"]["disc"]["pose"]["xyz"] = [2500, 0, 300]
         d["optimize"]["objectives"] = []
+        d["optimize"]["global_search"] = "off"  # the local stage's own failures
 
     far = write_cell_variant(tmp, CELL, move_disc)
     return _job(far, head_of_path(tmp, PATH, ROWS_NC), tmp / "not_converged", all_starts=False)

@@ -30,8 +30,13 @@ from .progress import TerminalBar, WaypointProgress
     "--strategy", type=click.Choice(["most_critical", "weighted"]), default=None,
     help="Override optimize.strategy.",
 )
+@click.option(
+    "--global-search", "global_search", type=click.Choice(["auto", "always", "off"]), default=None,
+    help="Override optimize.global_search (the corridor search: docs/optimisation.md).",
+)
 def run(
-    cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json, objectives, strategy
+    cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json, objectives, strategy,
+    global_search,
 ) -> None:
     """Generate the joint program for one CAD path on one cell.
 
@@ -41,6 +46,7 @@ def run(
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
+        global_search=global_search,
     )
     bar = TerminalBar(sys.stderr, min_interval_s=0.1)
     if bar.tty:  # a progress bar on a terminal only: cron and Make logs stay clean
