@@ -152,7 +152,7 @@ def test_raster_header_has_the_figures_and_outputs_never_overwrite_the_mesh(tmp_
                  ["path", "raster", str(mesh), "--region", "toe", "--out", str(mesh)],
                  ["grade", str(mesh), "--from-size", "42", "--to-size", "44", "--out", str(mesh)]):
         res = CliRunner().invoke(cli, args)
-        assert res.exit_code == 2 and "names the input file" in res.output, res.output
+        assert res.exit_code == 2 and "is also an input" in res.output, res.output
     assert mesh.read_bytes() == before
 
 

@@ -184,7 +184,8 @@ def test_point_tool_swap_loses_the_roller_redundancy(tmp_path):
     cell = write_cell_variant(tmp_path, ABB, as_point)
     path = head_of_path(tmp_path, REF / "polishing.csv", 35)
     out = tmp_path / "job"
-    res = run(["run", str(cell), str(path), "--out", str(out), "--tool", "roller"])
+    # the local method alone (the global search would call it infeasible: test_corridor_search)
+    res = run(["run", str(cell), str(path), "--out", str(out), "--tool", "roller", "--global-search", "off"])
     assert res.exit_code == 3, res.output
     rep = json.loads((out / "report.json").read_text())
     assert rep["status"] == "not_converged"
@@ -198,14 +199,18 @@ def test_point_tool_swap_loses_the_roller_redundancy(tmp_path):
 
 def test_roller_holds_its_virtual_joint_through_the_first_pass_ends(tmp_path):
     """The felt roller's light s is kept in range across the first two pass ends of the polishing
-    raster (waypoints ~61 and ~123), where the feed turns fast and the strong null step (null_gain 8)
-    does the holding; integrator only (the head would end mid-move for a full job)."""
+    raster (waypoints ~61 and ~123), where the feed turns fast and a strong null step does the
+    holding: the cell sets no null_gain, the two stages find it (the whole-path retry with the gain
+    x 4 or x 8); integration only (the head would end mid-move for a full job)."""
     from trajgen.build import build_setup
     from trajgen.job import JobRequest
+    from trajgen.plan import plan
 
     path = head_of_path(tmp_path, REF / "polishing.csv", 130)
     s = build_setup(JobRequest(ABB, path, tmp_path / "unused", tool="roller"))
-    res = s.integrator.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    outcome = plan(s)
+    res = outcome.result
     assert res.converged, res.failures
+    assert outcome.stage in ("local", "recovered", "corridor")
     k = list(s.tool.joint_names).index("s")
     assert np.all(np.abs(res.q[:, s.robot.n + k]) <= 0.110 + 1e-9)  # the 220 mm roller's ±110 mm

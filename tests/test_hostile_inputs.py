@@ -229,7 +229,12 @@ def hostile_results(tmp_path_factory) -> dict[str, tuple[int, str, float]]:
     # step_mm at its floor over 36 m of path: 3.6e6 sub-steps
     d = tmp_path_factory.mktemp("sub-steps")
     (d / "zigzag.csv").write_text(ZIGZAG)
-    job("sub-steps", write_cell_variant(d, cell_src, _put("optimize", "step_mm", 0.01)), d / "zigzag.csv", d)
+    def no_mesh_fine_steps(c):  # no workpiece mesh: the 36 m zigzag cannot lie on one (trajgen.pathcheck)
+        _put("optimize", "step_mm", 0.01)(c)
+        c["workpiece"].pop("mesh", None)
+        c["workpiece"].pop("mesh_units", None)
+
+    job("sub-steps", write_cell_variant(d, cell_src, no_mesh_fine_steps), d / "zigzag.csv", d)
     # the path's own speed column at its floor, at 10 kHz: 6e7 samples
     d = tmp_path_factory.mktemp("speed-column")
     job("speed-column", write_cell_variant(d, cell_src, _put("output", "rate_hz", 10_000)),

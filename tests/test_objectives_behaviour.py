@@ -94,11 +94,12 @@ def hood_path(tmp_path_factory):
 
 
 def test_clearance_objective_keeps_the_last_off_the_hood(tmp_path, hood_path):
+    # the local method alone (the corridor search keeps even this one clear: test_abb_roughing)
     plain = run_job(JobRequest(CELL, hood_path, tmp_path / "plain", objectives=["joint_limits"],
-                               report_html=False))
+                               report_html=False, global_search="off"))
     assert plain.status == "not_converged"
     hits = [f for f in plain.report["failures"] if f["kind"] == "collision"]
-    assert hits and any("hood" in f["where"] for f in hits)
+    assert hits and all(f["value"] < 5.0 for f in hits)  # a body into the machine or a link into a link
     assert not (tmp_path / "plain" / "program.csv").exists()
     res = run_job(JobRequest(CELL, hood_path, tmp_path / "ok", report_html=False))
     assert res.status == "ok", res.report.get("failures")

@@ -257,7 +257,8 @@ def test_a_sharp_corner_is_reported_as_the_paths_turn(tmp_path):
     T[k:] = math.cos(ang) * T[k:] + math.sin(ang) * np.cross(src.normals[k:], T[k:])
     corner = tmp_path / "corner.csv"
     write_path(corner, PathData(src.points, src.normals, T, header=src.header))
-    res = run_job(JobRequest(CELLS / "pa10_roughing.yaml", corner, tmp_path / "job", report_html=False))
+    res = run_job(JobRequest(CELLS / "pa10_roughing.yaml", corner, tmp_path / "job", report_html=False,
+                             global_search="off"))  # the local stage's own discontinuity
     rep = json.loads((tmp_path / "job" / "report.json").read_text())
     assert res.status == "not_converged"
     disc = [f for f in rep["failures"] if f["kind"] == "discontinuity"]

@@ -112,8 +112,8 @@ def build_setup(req) -> Setup:
         source=cell.file,
         xacro_args=rs.xacro_args,
     )
-    if getattr(req, "check_path", True):  # frames it can follow, on its workpiece mesh
-        check_path_for_cell(path, cell, robot.n, req.path)
+    if getattr(req, "check_path", True):  # frames it can follow, on its workpiece mesh (before the
+        check_path_for_cell(path, cell, robot.n, req.path)  # scene: a wrong frame makes home collide)
     tool = build_tool(spec, req.tool_type)
     if cell.robot_holds == "workpiece":
         task = ContactTask(robot, tool, "workpiece", cell.workpiece.mount, spec.pose, spec.feed_angle, spec.tilt)

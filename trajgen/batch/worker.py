@@ -112,9 +112,11 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
         return job.cell
     import yaml
 
+    from ..cell import read_yaml
+
     try:
-        data = yaml.safe_load(job.cell.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = read_yaml(job.cell)  # bounded in size, depth and aliases (docs/limits.md)
+    except InputError:
         return job.cell  # run_job reports the bad cell with its line
     if not isinstance(data, dict) or not isinstance(data.get("workpiece"), dict):
         return job.cell

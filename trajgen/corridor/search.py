@@ -104,7 +104,8 @@ class Corridor:
 
     def summary(self) -> dict:
         """The part of report.json that says what the search found."""
-        out = {"found": self.found, **self.stats}
+        # wall time stays out: report.json must be byte-identical for the same inputs
+        out = {"found": self.found, **{k: v for k, v in self.stats.items() if k != "seconds"}}
         if self.found and self.margins:
             out["min_joint_margin_deg"] = round(min(m["joint_margin_deg"] for m in self.margins), 4)
             cl = [m["clearance_mm"] for m in self.margins if m.get("clearance_mm") is not None]
