@@ -148,13 +148,20 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
             return PlanOutcome(res, c, "global_only", "" if res.converged else "solver", timings)
         return PlanOutcome(interpolated_home(integ, setup), c, "none", "infeasible", timings)
 
-    if mode == "off":
+    def local_first() -> PlanOutcome | None:
+        """The local starts, then the whole-path gain retries: the outcome if one converges."""
         quick = local(finish_failed=False)
         if quick is not None:
             return PlanOutcome(quick, None, "local", "", timings)
         strong = stronger()
         if strong is not None:
             return PlanOutcome(strong, None, "recovered", "", timings)
+        return None
+
+    if mode == "off":
+        done = local_first()
+        if done is not None:
+            return done
         rec = recover()
         return PlanOutcome(rec, None, "recovered" if rec.converged else "none",
                            "" if rec.converged else "unsearched", timings)
@@ -176,12 +183,9 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
 
     # auto: the local stage's starts (stopping at their first failure), a stronger null-space
     # gain on the whole path, then the corridor
-    quick = local(finish_failed=False)
-    if quick is not None:
-        return PlanOutcome(quick, None, "local", "", timings)
-    strong = stronger()
-    if strong is not None:
-        return PlanOutcome(strong, None, "recovered", "", timings)
+    done = local_first()
+    if done is not None:
+        return done
     c = corridor()
     if not c.found:
         # the search is sampled: before calling the job infeasible, the local stage gets its
