@@ -25,6 +25,7 @@ from .objectives.joint_limits import JointLimitObjective
 from .objectives.singularity import SingularityObjective
 from .pathcheck import check_path_for_cell
 from .pathfile import PathData, read_path
+from .programs import WRITERS
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
 from .selfcollision import cell_disabled_links
@@ -87,9 +88,20 @@ def path_poses(path: PathData) -> list[pin.SE3]:
     ]
 
 
+def check_formats(cell: Cell, formats: list[str] | None) -> None:
+    """Every program format known, before any work: ``--format``'s (``formats``), else the cell's."""
+    file, key = (None, "--format") if formats else (cell.file, "output.formats")
+    formats = formats or cell.output.formats
+    bad = [f for f in formats if f not in WRITERS]
+    if bad:
+        raise InputError(f"unknown program format '{bad[0]}'; known formats: {', '.join(sorted(WRITERS))}",
+                         file, key=key)
+
+
 def build_setup(req) -> Setup:
     """Load and check everything a job needs (``req`` is a :class:`trajgen.job.JobRequest`)."""
     cell = load_cell(req.cell)
+    check_formats(cell, getattr(req, "formats", None))
     path = read_path(req.path)
     tool_name = req.tool or cell.process.tool
     if tool_name not in cell.tools:

@@ -84,7 +84,6 @@ def run_job(req: JobRequest) -> JobResult:
     stage = StagedFolder(Path(req.out))
     folder = stage.open()
     try:
-        _check_formats(req)
         res = _run_job(req, folder)
     except OutputError:
         stage.discard()
@@ -108,24 +107,6 @@ def run_job(req: JobRequest) -> JobResult:
     stage.commit()
     res.out = Path(req.out)
     return res
-
-
-def _check_formats(req: JobRequest) -> None:
-    """Every program format known, before any work: ``--format``'s, else the cell's."""
-    from .cell import load_cell
-    from .programs import WRITERS
-
-    formats, file, key = req.formats, None, "--format"
-    if not formats:
-        try:
-            cell = load_cell(req.cell)
-        except InputError:
-            return  # build_setup reports the bad cell
-        formats, file, key = cell.output.formats, cell.file, "output.formats"
-    bad = [f for f in formats if f not in WRITERS]
-    if bad:
-        raise InputError(f"unknown program format '{bad[0]}'; known formats: {', '.join(sorted(WRITERS))}",
-                         file, key=key)
 
 
 def _ensure_error_report(out: Path, req: JobRequest, exc: InputError) -> None:
