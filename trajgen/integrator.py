@@ -530,9 +530,7 @@ class NullSpaceIntegrator:
             assert best is not None
             chosen = best[1]
         res = chosen.result()
-        res.steps = self.steps - steps0
-        res.seconds = time.perf_counter() - t0
-        return res
+        return self._stamped(res, t0, steps0)
 
     def run_recovering(
         self,
@@ -589,7 +587,7 @@ class NullSpaceIntegrator:
                     if ("reference_gain" in attempt or "reference_fast" in attempt) and reference is None:
                         continue
                     run.restore(back)
-                    with self._overridden(attempt):
+                    with self.overridden(attempt):
                         run.advance(stop_at_failure=True, until=i + ahead)
                     if not run.failing_from(back) and drift(run.next - 1) <= self.reference_drift:
                         run.adaptations.append(
@@ -610,24 +608,33 @@ class NullSpaceIntegrator:
             res = run.result()
         finally:
             self.reference = saved_ref
-        res.steps = self.steps - steps0
-        res.seconds = time.perf_counter() - t0
-        return res
+        return self._stamped(res, t0, steps0)
 
     @contextmanager
-    def _overridden(self, attempt: dict):
-        """The settings of one recovery attempt (factors on null_gain and step, or values)."""
+    def overridden(self, attempt: dict):
+        """Settings changed for a block (a recovery attempt, a retry): factors on ``null_gain``,
+        ``step`` and ``reference_gain``; values for ``correction_null_steps``, ``reference_fast``
+        and ``reference_yield``. Restored on leaving."""
         st = self.settings
-        saved = (st.null_gain, st.step, st.correction_null_steps, self.reference_gain, self.reference_fast)
+        saved = (st.null_gain, st.step, st.correction_null_steps,
+                 self.reference_gain, self.reference_fast, self.reference_yield)
         st.null_gain *= attempt.get("null_gain", 1.0)
         st.step *= attempt.get("step", 1.0)
         st.correction_null_steps = attempt.get("correction_null_steps", st.correction_null_steps)
         self.reference_gain *= attempt.get("reference_gain", 1.0)
         self.reference_fast = attempt.get("reference_fast", self.reference_fast)
+        self.reference_yield = attempt.get("reference_yield", self.reference_yield)
         try:
             yield
         finally:
-            st.null_gain, st.step, st.correction_null_steps, self.reference_gain, self.reference_fast = saved
+            (st.null_gain, st.step, st.correction_null_steps,
+             self.reference_gain, self.reference_fast, self.reference_yield) = saved
+
+    def _stamped(self, res: IntegrationResult, t0: float, steps0: int) -> IntegrationResult:
+        """``res`` with the steps taken and the wall time since (t0, steps0)."""
+        res.steps = self.steps - steps0
+        res.seconds = time.perf_counter() - t0
+        return res
 
     def _run_from(
         self, poses: list[pin.SE3], s_mm: np.ndarray, q_home: np.ndarray, qv_seeds: list[np.ndarray]
@@ -638,9 +645,7 @@ class NullSpaceIntegrator:
         run = _PathRun(self, poses, s_mm, q_home, qv_seeds)
         run.advance(stop_at_failure=False)
         res = run.result()
-        res.steps = self.steps - steps0
-        res.seconds = time.perf_counter() - t0
-        return res
+        return self._stamped(res, t0, steps0)
 
     # -- convergence checks (DESIGN.md §3) -----------------------------------------------
     def classify(self, records: list[WaypointRecord], Q: np.ndarray) -> list[dict]:

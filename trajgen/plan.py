@@ -29,6 +29,7 @@ when the global stage was off.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,69 +76,65 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
     starts = [setup.robot.home, *setup.robot_seeds]
     timings: dict[str, float] = {}
 
+    @contextmanager
+    def timed(key: str):
+        """Wall time of a stage, added to ``timings[key]`` (each stage counted once)."""
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            timings[key] = timings.get(key, 0.0) + time.perf_counter() - t
+
+    def starts_run(finish_failed: bool) -> IntegrationResult | None:
+        return integ.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds,
+                         finish_failed=finish_failed)
+
     def local(finish_failed: bool = True) -> IntegrationResult | None:
         """The local stage from its starts; ``finish_failed=False``: None when no start converges
         (each start stops at its first failing waypoint, which is cheap)."""
-        t = time.perf_counter()
-        res = integ.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds,
-                        finish_failed=finish_failed)
-        timings["local"] = timings.get("local", 0.0) + time.perf_counter() - t
-        return res
+        with timed("local"):
+            return starts_run(finish_failed)
 
     def corridor() -> Corridor:
-        t = time.perf_counter()
-        c = search_corridor(integ, setup.poses, setup.s_mm, starts)
-        timings["corridor"] = time.perf_counter() - t
-        return c
+        with timed("corridor"):
+            return search_corridor(integ, setup.poses, setup.s_mm, starts)
 
     def follow(c: Corridor) -> IntegrationResult:
         """Follow the corridor; when that fails, again with the objectives taking over earlier
         (at each of :data:`FOLLOW_YIELDS`); the first converged run, else the one with the
         fewest failing waypoints."""
-        t = time.perf_counter()
         q0 = c.q[0]
         best = None
-        saved = integ.reference_yield
-        try:
+        with timed("follow"):
             for y in FOLLOW_YIELDS:
-                integ.reference_yield = y
-                res = integ.run_recovering(setup.poses, setup.s_mm, q0[: integ.n], [q0[integ.n :]],
-                                           reference=c.reference)
+                with integ.overridden({"reference_yield": y}):
+                    res = integ.run_recovering(setup.poses, setup.s_mm, q0[: integ.n], [q0[integ.n :]],
+                                               reference=c.reference)
                 if best is None or _fewer_failures(res, best):
                     best = res
                 if res.converged:
                     break
-        finally:
-            integ.reference_yield = saved
-        timings["follow"] = timings.get("follow", 0.0) + time.perf_counter() - t
         assert best is not None
         return best
 
     def recover() -> IntegrationResult:
         """The local stage from home with automatic recovery (the whole path: a diagnosis)."""
-        t = time.perf_counter()
-        res = integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
-        timings["recover"] = timings.get("recover", 0.0) + time.perf_counter() - t
-        return res
+        with timed("recover"):
+            return integ.run_recovering(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds)
 
     def stronger() -> IntegrationResult | None:
         """The local starts again with each of :data:`WHOLE_PATH_GAINS` times the null-space gain
         (a light virtual joint that drifts along the whole path needs the stronger gain from the
         start, not only where it fails); each start stops at its first failure. The first run
         that converges, else None."""
-        t = time.perf_counter()
-        saved = integ.settings.null_gain
-        try:
+        with timed("stronger"):
             for g in WHOLE_PATH_GAINS:
-                integ.settings.null_gain = saved * g
-                res = local(finish_failed=False)
+                with integ.overridden({"null_gain": g}):
+                    res = starts_run(finish_failed=False)
                 if res is not None:
                     res.adaptations.insert(0, {"waypoint": 0, "s_mm": 0.0, "event": "recover",
                                                "cause": "whole path", "settings": {"null_gain": g}})
                     return res
-        finally:
-            integ.settings.null_gain = saved
-            timings["stronger"] = timings.get("stronger", 0.0) + time.perf_counter() - t
         return None
 
     if mode == "global_only":
