@@ -368,31 +368,22 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     from .report.html import mpl_style
-    from .report.view3d import _ALPHA, _COLOURS, _bodies, _shaded, decimate, fk_body_poses
+    from .report.view3d import _ALPHA, _COLOURS, _bodies, _shaded, fk_body_poses, world_triangles
 
     robot, cell = view.robot, view.cell
     home = robot.home
     scene.update(home)
     fallback = fk_body_poses(view, home)
     hit = {n for p in res.collisions for n in p}
-    polys = []
-    used: dict[str, int] = {}
-    labels = []
-    for name, kind, mesh in _bodies(view):
+    def poses_of(name: str) -> list[pin.SE3]:
         try:
-            plist = scene.body_poses(name)
+            return scene.body_poses(name)
         except KeyError:
-            plist = fallback.get(name, [])
-        k = used.get(name, 0)
-        used[name] = k + 1
-        if k >= len(plist):
-            continue
-        m = decimate(mesh)
-        T = plist[k]
-        v = (np.asarray(m.vertices) @ T.rotation.T + T.translation) * 1e3
-        polys.append((name, kind, v[np.asarray(m.faces)]))
-        if kind != "link":
-            labels.append((name, v.mean(axis=0), kind))
+            return fallback.get(name, [])
+
+    placed = world_triangles(_bodies(view), poses_of)
+    polys = [(name, kind, tri) for name, kind, tri, _ in placed]
+    labels = [(name, centre, kind) for name, kind, _, centre in placed if kind != "link"]
     env_r, env_z = envelope
     flange = robot.flange_pose(home)
     tool_frames = []

@@ -115,7 +115,7 @@ def _bodies(setup) -> list[dict]:
 
     from ..build import build_tool
     from ..scene import load_mesh
-    from .view3d import _ALPHA, _COLOURS, _shape_mesh, decimate
+    from .view3d import _ALPHA, _COLOURS, _shape_mesh, decimate, obstacle_mesh
 
     robot, cell = setup.robot, setup.cell
     fr = robot.model.frames[robot.flange_frame]
@@ -160,17 +160,9 @@ def _bodies(setup) -> list[dict]:
         else:
             add("workpiece", "workpiece", mesh, 0, wp.pose)
     for ob in cell.obstacles:
-        if ob.kind == "mesh" and ob.mesh is not None:
-            mesh = load_mesh(ob.mesh, cell.file, f"obstacles.{ob.name}.mesh")
-        elif ob.kind == "box":
-            mesh = trimesh.creation.box(extents=np.asarray(ob.size, dtype=float))
-        elif ob.kind == "cylinder":
-            mesh = trimesh.creation.cylinder(radius=float(ob.size[0]), height=float(ob.size[1]), sections=32)
-        elif ob.kind == "sphere":
-            mesh = trimesh.creation.icosphere(subdivisions=2, radius=float(ob.size[0]))
-        else:
-            continue
-        add(ob.name, "obstacle", mesh, 0, ob.pose)
+        mesh = obstacle_mesh(ob, cell.file)
+        if mesh is not None:
+            add(ob.name, "obstacle", mesh, 0, ob.pose)
     return out
 
 

@@ -132,18 +132,47 @@ def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
     if wp.mesh is not None:
         out.append(("workpiece", "workpiece", load_mesh(wp.mesh, cell.file, "workpiece.mesh")))
     for ob in cell.obstacles:
-        if ob.kind == "mesh" and ob.mesh is not None:
-            mesh = load_mesh(ob.mesh, cell.file, f"obstacles.{ob.name}.mesh")
-        elif ob.kind == "box":
-            mesh = trimesh.creation.box(extents=np.asarray(ob.size, dtype=float))
-        elif ob.kind == "cylinder":
-            mesh = trimesh.creation.cylinder(radius=float(ob.size[0]), height=float(ob.size[1]), sections=32)
-        elif ob.kind == "sphere":
-            mesh = trimesh.creation.icosphere(subdivisions=2, radius=float(ob.size[0]))
-        else:
-            continue
-        out.append((ob.name, "obstacle", mesh))
+        mesh = obstacle_mesh(ob, cell.file)
+        if mesh is not None:
+            out.append((ob.name, "obstacle", mesh))
     return out
+
+
+def obstacle_mesh(ob, cell_file) -> trimesh.Trimesh | None:
+    """An obstacle's shape as a triangle mesh in its own frame (m); None for a kind not drawn."""
+    from ..scene import load_mesh  # as in _bodies
+
+    if ob.kind == "mesh" and ob.mesh is not None:
+        return load_mesh(ob.mesh, cell_file, f"obstacles.{ob.name}.mesh")
+    if ob.kind == "box":
+        return trimesh.creation.box(extents=np.asarray(ob.size, dtype=float))
+    if ob.kind == "cylinder":
+        return trimesh.creation.cylinder(radius=float(ob.size[0]), height=float(ob.size[1]), sections=32)
+    if ob.kind == "sphere":
+        return trimesh.creation.icosphere(subdivisions=2, radius=float(ob.size[0]))
+    return None
+
+
+def world_triangles(bodies, poses_of) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """(name, kind, triangles in the world, the centre of its vertices; mm) of each body, decimated.
+
+    ``bodies`` as :func:`_bodies` lists them; ``poses_of(name)`` the world poses of the bodies of
+    that name, in order (a name that several bodies share takes one pose each); a body without
+    a pose is left out.
+    """
+    polys: list[tuple[str, str, np.ndarray, np.ndarray]] = []
+    used: dict[str, int] = {}
+    for name, kind, mesh in bodies:
+        plist = poses_of(name)
+        k = used.get(name, 0)
+        used[name] = k + 1
+        if k >= len(plist):
+            continue
+        m = decimate(mesh)
+        T = plist[k]
+        v = (np.asarray(m.vertices) @ T.rotation.T + T.translation) * 1e3
+        polys.append((name, kind, v[np.asarray(m.faces)], v.mean(axis=0)))
+    return polys
 
 
 def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
@@ -226,18 +255,7 @@ def render_cell_views(setup, result, out_dir: Path, close_mm: float = 250.0) -> 
 
     fallback = fk_body_poses(setup, q_r)
     # triangles in the world (mm) per body
-    polys: list[tuple[str, str, np.ndarray]] = []
-    used: dict[str, int] = {}
-    for name, kind, mesh in _bodies(setup):
-        plist = poses_of(name, fallback)
-        k = used.get(name, 0)
-        used[name] = k + 1
-        if k >= len(plist):
-            continue
-        m = decimate(mesh)
-        T = plist[k]
-        v = (np.asarray(m.vertices) @ T.rotation.T + T.translation) * 1e3
-        polys.append((name, kind, v[np.asarray(m.faces)]))
+    polys = [(n, k, t) for n, k, t, _ in world_triangles(_bodies(setup), lambda name: poses_of(name, fallback))]
     path = _world_path(setup, q_r) * 1e3
     ev = setup.task.evaluate(q, setup.poses[wp])
     contact = ev.F.translation * 1e3
