@@ -188,6 +188,9 @@ def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ..
 # ---------------------------------------------------------------------------------------
 
 
+_I6 = np.eye(6)
+
+
 def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSettings) -> tuple[np.ndarray, bool, int]:
     """Damped least squares on the robot joints, q_v held: Δq_r = J_rᵀ(J_r J_rᵀ + λ²I)⁻¹ e.
 
@@ -208,7 +211,7 @@ def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSetti
             break
         Jr = ev.jacobian[:, :n]
         lam2 = 1e-6 + 1e-2 * float(e @ e)
-        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * np.eye(6), e)
+        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * _I6, e)
         big = float(np.abs(dq).max())
         if big > 0.3:
             dq *= 0.3 / big
