@@ -32,6 +32,7 @@ from .pathcheck import annotate_failures
 from .plan import plan
 from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
+from .transfer import MAX_VIAS, TransferPlanner, TransferSettings
 
 
 @dataclass
@@ -343,17 +344,35 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> n
 
     The target P·Trans(0, 0, −d) moves the contact point d along the outward surface normal
     of the shoe (F's −z): at zero task error the shoe then stands d away from the tool along
-    the tool's normal. Solved by the same closed loop (and null-space objectives) as the path.
+    the tool's normal. Solved by the same closed loop (and null-space objectives) as the path,
+    in one go; when that configuration touches something (the closed loop took the arm into
+    the held shoe, say), again in steps of ``LIFT_STEP`` along the normal, so that the
+    objectives (clearance among them) act all the way up as they do along the path.
     """
-    P_lift = P * pin.SE3(np.eye(3), np.array([0.0, 0.0, -distance]))
-    q, ev, _, _ = setup.integrator.converge(q_full.copy(), P_lift, setup.integrator.settings.seed_iterations)
-    if ev.position_error > 1e-3:
+    integ = setup.integrator
+
+    def solve(q0: np.ndarray, d: float) -> tuple[np.ndarray, float]:
+        P_lift = P * pin.SE3(np.eye(3), np.array([0.0, 0.0, -d]))
+        q, ev, _, _ = integ.converge(q0.copy(), P_lift, integ.settings.seed_iterations)
+        return q, ev.position_error
+
+    q, err = solve(q_full, distance)
+    if setup.scene is not None and err <= 1e-3 and setup.scene.in_collision(q[: setup.robot.n]):
+        steps = max(1, math.ceil(distance / LIFT_STEP))
+        q = q_full.copy()
+        for k in range(1, steps + 1):
+            q, err = solve(q, distance * k / steps)
+    if err > 1e-3:
         raise NotConvergedError(
             f"no configuration holds the contact {distance * 1e3:.0f} mm off the tool",
-            [{"waypoint": 0, "kind": "unreachable", "value": round(ev.position_error * 1e3, 3),
+            [{"waypoint": 0, "kind": "unreachable", "value": round(err * 1e3, 3),
               "threshold": 1.0, "unit": "mm", "where": "approach/retract lift-off"}],
         )
     return q[: setup.robot.n]
+
+
+#: Step (m) of a lift-off solved along the normal (:func:`lift_off`).
+LIFT_STEP = 0.005
 
 
 def _assemble(
@@ -364,7 +383,10 @@ def _assemble(
     Approach: home → a lift-off configuration ``process.approach_mm`` off the tool at the
     first waypoint → the first waypoint (ruckig, jerk-limited, state to state); retract the
     same way back. The short lift-off legs keep the joint-space moves from sweeping the
-    held shoe (or the tool) through the machine.
+    held shoe (or the tool) through the machine. When every such simple move touches
+    something, the transfer planner (:mod:`trajgen.transfer`) finds via points around the
+    obstacles; when it finds none, the job fails with a ``collision`` on the approach or
+    retract instead of writing a program that would crash.
     """
     from .retime.approach import jerk_limited_move
 
@@ -374,10 +396,10 @@ def _assemble(
     q_start, q_end = timing.q[0], timing.q[-1]
     d = setup.cell.process.approach
 
-    def chain(points: list[np.ndarray]):
+    def chain(points: list[np.ndarray], straight: bool = False):
         qs, qds, qdds = [], [], []
         for a, b in zip(points[:-1], points[1:], strict=True):
-            _, q_, qd_, qdd_ = jerk_limited_move(a, b, r.velocity, r.acceleration, jmax, rate)
+            _, q_, qd_, qdd_ = jerk_limited_move(a, b, r.velocity, r.acceleration, jmax, rate, straight=straight)
             skip = 1 if qs else 0  # legs meet at rest: the joint sample appears once
             qs.append(q_[skip:])
             qds.append(qd_[skip:])
@@ -398,17 +420,42 @@ def _assemble(
         out.append([r.home, wrist, far, lift, q_path])
         return out
 
-    def first_clear(options: list[list[np.ndarray]], reverse: bool):
-        best = None
+    def lower_lifts(q_contact_full: np.ndarray, P: pin.SE3, q_path: np.ndarray) -> list[list[np.ndarray]]:
+        """Closer lift-off poses, for when the usual ones touch something themselves."""
+        if d <= 0:
+            return []
+        return [[r.home, lift_off(setup, q_contact_full, P, k * d), q_path] for k in (0.5, 0.25)]
+
+    def first_clear(options: list[list[np.ndarray]], reverse: bool, waypoint: int, phase: str, closer):
+        hits: list[tuple[str, str]] = []
         for pts in options:
             legs = chain(pts[::-1] if reverse else pts)
-            if setup.scene is None or not _sweep_collides(setup, legs[0]):
+            if setup.scene is None:
                 return legs
-            best = best or legs
-        return best  # every option collides: trajgen verify reports it, the job fails
+            hit = _sweep_collision(setup, legs[0])
+            if not hit:
+                return legs
+            hits = hits or hit
+        # every simple move touches something: plan around the obstacles, from home to the
+        # farthest lift-off pose (then straight down to the path), else to a nearer one
+        for pts in [*((options[1], options[0]) if len(options) > 1 else options), *closer()]:
+            legs = _planned_transfer(setup, pts, reverse, chain)
+            if legs is not None:
+                return legs
+        pair = "|".join(hits[0]) if hits else ""
+        raise NotConvergedError(
+            f"no collision-free {phase} between home and the path (every move tried touches {pair}); "
+            "move the robot's home or the tool",
+            [{"waypoint": waypoint, "kind": "collision", "value": 0.0,
+              "threshold": round(setup.integrator.settings.clearance_min * 1e3, 3), "unit": "mm",
+              "s_mm": round(float(setup.s_mm[waypoint]), 3), "where": f"{phase}: {pair}"}],
+        )
 
-    qa, qda, qdda = first_clear(candidates(q_first, setup.poses[0], q_start), reverse=False)
-    qr, qdr, qddr = first_clear(candidates(q_last, setup.poses[-1], q_end), reverse=True)
+    last = len(setup.poses) - 1
+    qa, qda, qdda = first_clear(candidates(q_first, setup.poses[0], q_start), False, 0, "approach",
+                                lambda: lower_lifts(q_first, setup.poses[0], q_start))
+    qr, qdr, qddr = first_clear(candidates(q_last, setup.poses[-1], q_end), True, last, "retract",
+                                lambda: lower_lifts(q_last, setup.poses[-1], q_end))
     # the approach's last sample is the process's first (both at rest at q_start): drop it
     parts = [(qa[:-1], qda[:-1], qdda[:-1], "approach"), (timing.q, timing.qd, timing.qdd, "process"),
              (qr[1:], qdr[1:], qddr[1:], "retract")]
@@ -432,11 +479,54 @@ def _assemble(
     return JointTrajectory(t, q, qd, qdd, phase, list(r.joint_names), rate, wp_t, meta)
 
 
-def _sweep_collides(setup: Setup, q: np.ndarray, stride: int = 5) -> bool:
-    """Does a joint-space move (samples q) touch anything? Exact geometry, every ``stride`` samples."""
+def _planned_transfer(setup: Setup, pts: list[np.ndarray], reverse: bool, chain):
+    """The simple move ``pts`` (home, lift-off poses, path end) with its first leg replaced by a
+    planned collision-free path from home to the first lift-off pose; None when none is found.
+
+    The legs run phase-synchronised (straight in joint space, as planned) and the sampled move is
+    checked once more on the exact geometry, every sample; a move that still touches is planned
+    again with twice the margin and half the check spacing.
+    """
+    scene, r = setup.scene, setup.robot
+    home, target, rest = pts[0], pts[1], pts[2:]
+    nearest = (scene.min_distance(home), scene.min_distance(target))
+    room = min(x.distance if x is not None else math.inf for x in nearest)
+    if room <= 0.0:
+        return None
+    margin = min(TransferSettings.margin, 0.5 * room)
+    for attempt in range(2):
+        st = TransferSettings(margin=margin, resolution=TransferSettings.resolution / 2**attempt)
+        path = TransferPlanner(scene, r.lower, r.upper, st).plan(home, target)
+        if path is None or len(path) - 2 > MAX_VIAS:
+            return None
+        full = [*path, *rest]
+        legs = chain(full[::-1] if reverse else full, straight=True)
+        if not _sweep_collision(setup, legs[0], spacing=0.5 * st.resolution):
+            return legs
+        margin = min(2.0 * margin, 0.5 * room)
+    return None
+
+
+def _sweep_collision(
+    setup: Setup, q: np.ndarray, stride: int = 5, spacing: float | None = None
+) -> list[tuple[str, str]]:
+    """The first contact of a joint-space move (samples q), or []: exact geometry, every ``stride``
+    samples, or (``spacing``, rad) at samples no joint has moved more than that between, and the last."""
     scene = setup.scene
-    idx = list(range(0, len(q), stride)) + [len(q) - 1]
-    return any(scene.in_collision(q[i]) for i in idx)
+    if spacing is None:
+        idx = [*range(0, len(q), stride), len(q) - 1]
+    else:
+        idx, ref = [0], q[0]
+        for i in range(1, len(q)):
+            if float(np.abs(q[i] - ref).max()) > spacing:
+                idx.append(i - 1 if i - 1 > idx[-1] else i)
+                ref = q[idx[-1]]
+        idx.append(len(q) - 1)
+    for i in idx:
+        hit = scene.in_collision(q[i])
+        if hit:
+            return hit
+    return []
 
 
 def _finish_failed(out: Path, report: dict, keep_metrics: bool = False, req: JobRequest | None = None) -> None:

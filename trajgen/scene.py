@@ -865,6 +865,11 @@ class CollisionScene:
         for k in self._candidates(0.0):
             i, j = int(A[k]), int(B[k])
             a, b = self._bodies[i], self._bodies[j]
+            if not (a.fast_is_bvh or b.fast_is_bvh) and self._pair_distance(i, j, exact=False).distance > 0.0:
+                # both fast shapes are convex (hulls or primitives) and enclose the exact bodies:
+                # apart, the bodies neither touch nor contain each other (a cheap proof; GJK on
+                # the hulls instead of the triangle meshes' BVH collision and containment tests)
+                continue
             res = fcl.CollisionResult()
             if fcl.collide(self._place(i, True), self._place(j, True), creq, res) or self._contained(i, j):
                 pair = (a.name, b.name)

@@ -65,6 +65,7 @@ class CorridorSettings:
     max_robot_reach: float = math.radians(45.0)  # per-joint motion between layers at most
     virtual_rate: float = math.radians(10.0)  # per waypoint between layers, angular virtual joints
     edge_check: float = math.radians(8.0)  # longer edges are validated by subdivision
+    roll_turn: float = math.radians(2.0)  # free rolls take up a frame turn larger than this between layers
     rounds: int = 60  # lazy clearance rounds before every remaining sample is checked
     seed: int = 20101  # random starts (fixed: the search is deterministic)
 
@@ -321,13 +322,15 @@ class CorridorSearch:
         randoms = [lo + (hi - lo) * rng.random(n) for _ in range(st.random_starts)]
         neutral = int(np.argmin(np.abs(cells - tool.neutral()[None, :]).sum(axis=1))) if tool.n else 0
         branches: list[np.ndarray] = []
+        home = np.clip(starts[0], lo, hi) if len(starts) else 0.5 * (lo + hi)
         for qr in list(starts) + randoms:
             q0 = np.concatenate([np.clip(qr, lo, hi), cells[neutral]])
             q, ok, _ = solve_ik(self.task, q0, P, st.ik_iterations, st)
             self.ik_solves += 1
             if not ok:
                 continue
-            q[:n] = _wrap_into(q[:n], lo, hi)
+            # a joint of a turn or more: the turn nearest home (a random start may have wound it)
+            q[:n] = nearest_turn(_wrap_into(q[:n], lo, hi), home, lo, hi)
             if all(np.abs(q[:n] - b[:n]).max() > st.branch_distance for b in branches):
                 branches.append(q)
             if len(branches) >= st.max_branches:
@@ -365,8 +368,13 @@ class CorridorSearch:
         before: list[np.ndarray | None] = [None] * len(tracks)  # the track's solution one layer earlier
         misses = [0 if s.solved else 1 for s in samples[0]]
         rob_lo, rob_hi = self.task.robot.lower, self.task.robot.upper
+        # free rolls (a virtual joint of a full turn: the brush's θ) follow the frame's turns
+        vlo, vhi = np.asarray(tool.lower, dtype=float), np.asarray(tool.upper, dtype=float)
+        rolls = np.array([n + j for j in range(tool.n)
+                          if not tool.prismatic[j] and vhi[j] - vlo[j] >= 2 * math.pi - 1e-9], dtype=int)
         for li in range(1, len(wps)):
             P = poses[wps[li]]
+            turned = float(np.linalg.norm(pin.log3(poses[wps[li - 1]].rotation.T @ P.rotation))) > st.roll_turn
             row = []
             for t in range(len(tracks)):
                 if misses[t] >= st.track_misses:
@@ -381,6 +389,8 @@ class CorridorSearch:
                     ratio = min(2.0, float(s_mm[wps[li]] - s_mm[wps[li - 1]]) / ds0)
                     guess = last_good[t] + ratio * (last_good[t] - before[t])
                     guess[n:] = last_good[t][n:]
+                if rolls.size and turned:
+                    guess = self._absorb(guess, P, rolls)
                 q, ok, _ = solve_ik(self.task, guess, P, st.ik_track_iterations, st)
                 if not ok and guess is not last_good[t]:
                     q, ok, _ = solve_ik(self.task, last_good[t], P, st.ik_track_iterations, st)
@@ -405,6 +415,7 @@ class CorridorSearch:
         for li, row in enumerate(samples):
             for smp in row:
                 self._margins(smp, poses[wps[li]], with_clearance=False)
+        self.samples, self.layer_waypoints = samples, wps  # kept for diagnosis and the tests
         # edges: per-joint reach between layers
         mjs = self.integ.settings.max_joint_step
         reach = []
@@ -447,6 +458,34 @@ class CorridorSearch:
         stats["seconds"] = round(time.perf_counter() - t0, 3)
         return Corridor(False, wps, s_mm[wps].astype(float), None, failures, stats)
 
+    def _absorb(self, q: np.ndarray, P: pin.SE3, rolls: np.ndarray) -> np.ndarray:
+        """The guess with its free rolls turned to take up the frame's turn, the robot held.
+
+        A few Gauss–Newton steps on the roll columns of the task Jacobian alone
+        (Δq_roll = J_rollᵀ e / ‖J_roll‖², one column at a time), each roll kept within its range
+        by whole turns. The brush's θ then turns with a raster's pass end, as the integrator's
+        weighted inverse would turn it (a virtual joint is cheap), and the robot need not:
+        holding every virtual joint, the continuation would turn the wrist by the pass end's
+        180° and, pass end after pass end, wind it into its limits.
+        """
+        q = q.copy()
+        tool = self.task.tool
+        for _ in range(3):
+            ev = self.task.evaluate(q, P)
+            for c in rolls:
+                col = ev.jacobian[:, c]
+                nn = float(col @ col)
+                if nn > 1e-12:
+                    q[c] += float(col @ ev.error) / nn
+        for c in rolls:
+            j = c - self.n
+            lo, hi = float(tool.lower[j]), float(tool.upper[j])
+            while q[c] > hi:
+                q[c] -= 2 * math.pi
+            while q[c] < lo:
+                q[c] += 2 * math.pi
+        return q
+
     def _reseed(self, row, tracks, cells, P, last_good, before, misses, starts) -> None:
         """Revive given-up tracks at this layer: IK from the live solution of the nearest grid cell
         (or, when no track lives, from the starts), with the track's own virtual joints.
@@ -481,7 +520,7 @@ class CorridorSearch:
                 q, ok, _ = solve_ik(self.task, q0, P, st.ik_track_iterations if live else st.ik_iterations, st)
                 self.ik_solves += 1
                 if ok:
-                    q[:n] = _wrap_into(q[:n], rob.lower, rob.upper)
+                    q[:n] = nearest_turn(_wrap_into(q[:n], rob.lower, rob.upper), g, rob.lower, rob.upper)
                     row[t] = _Sample(q, True)
                     last_good[t], before[t], misses[t] = q, None, 0
                     live.append(t)
@@ -600,12 +639,16 @@ class CorridorSearch:
             sol2 = best_sequence(self._layers(samples, wps), E)
             a = max(sol2.reached, 0)
             b = min(a + 1, len(wps) - 1)
-            out.append(
-                _infeasible(
-                    wps[a], wps[b], wps[a], s_mm, "discontinuity", "posture change",
-                    0.0, 0.0, "",
-                )
-            )
+            # the path's own turn per waypoint there: beyond max_joint_step, no motion within the
+            # cell's joint-step rule can follow it (a path to resample finer, or a rule to loosen)
+            turn = max((float(np.linalg.norm(pin.log3(poses[i].rotation.T @ poses[i + 1].rotation)))
+                        for i in range(wps[a], wps[b])), default=0.0)
+            mjs = self.integ.settings.max_joint_step
+            if turn > mjs:
+                where, value, thr, unit = "path turn", math.degrees(turn), math.degrees(mjs), "deg"
+            else:
+                where, value, thr, unit = "posture change", 0.0, 0.0, ""
+            out.append(_infeasible(wps[a], wps[b], wps[a], s_mm, "discontinuity", where, value, thr, unit))
         return out
 
 
@@ -625,6 +668,23 @@ def _infeasible(first, last, at, s_mm, kind, where, value, thr, unit) -> dict:
         "limiting": kind,
         "count": int(last - first + 1),
     }
+
+
+def nearest_turn(q: np.ndarray, ref: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Each revolute joint turned by whole turns to the value nearest ``ref`` within [lo, hi].
+
+    The same pose of the robot: only joints whose range holds more than one representative
+    (a range over 2π) can change. Used so that a sample's winding of such a joint comes from
+    the path, not from where a random IK start happened to lie.
+    """
+    q = q.copy()
+    for j in np.nonzero(hi - lo > 2 * math.pi)[0]:
+        k0 = round((ref[j] - q[j]) / (2 * math.pi))
+        for k in sorted(range(k0 - 2, k0 + 3), key=lambda k: (abs(q[j] + 2 * math.pi * k - ref[j]), k)):
+            if lo[j] <= q[j] + 2 * math.pi * k <= hi[j]:
+                q[j] += 2 * math.pi * k
+                break
+    return q
 
 
 def _wrap_into(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -620,7 +620,9 @@ def explain_failure(f: dict, report: dict) -> tuple[str, list[str]]:
             "joint_limit": f"joint {who} ended {v} past its limit" if who else "a joint left its range",
             "collision": f"clearance {who} was at best {v} (minimum {t})",
             "singularity": f"manipulability was at best {v} (minimum {t})",
-            "discontinuity": "every sequence needs a posture change between these layers",
+            "discontinuity": (f"the path's frame turns {v} between consecutive waypoints, more than a joint "
+                              f"may move per waypoint (optimize.max_joint_step_deg, {t})" if who == "path turn"
+                              else "every sequence needs a posture change between these layers"),
         }.get(lim, lim)
         msg = (f"No configuration within the limits exists at {where}: the global search sampled the tool's "
                f"virtual joints and the robot's postures there and the best any sample reached was: {lim_txt}. "
@@ -629,6 +631,9 @@ def explain_failure(f: dict, report: dict) -> tuple[str, list[str]]:
                  tilt, split]
         if lim == "collision":
             tries.insert(2, "Move or shrink the obstacle (obstacles).")
+        if lim == "discontinuity" and who == "path turn":
+            tries = ["Use a denser path (more waypoints) through this stretch.",
+                     "Raise optimize.max_joint_step_deg if joint steps of that size are acceptable.", split]
     elif kind == "timing":
         msg = f"Retiming failed: {who or 'the joint limits could not be met along the path'}."
         tries = ["Check robot.velocity_limits_deg_s and acceleration_limits_deg_s2.",

@@ -56,6 +56,7 @@ def jerk_limited_move(
     amax: Sequence[float] | np.ndarray,
     jmax: Sequence[float] | np.ndarray | None = None,
     rate_hz: float = 250.0,
+    straight: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sample ruckig's time-optimal, synchronised rest-to-rest move from q0 to q1.
 
@@ -68,6 +69,11 @@ def jerk_limited_move(
         ``DEFAULT_JERK_PER_S · amax``.
     rate_hz:
         Sample rate; the duration is rounded up to a whole number of periods 1/rate_hz.
+    straight:
+        Phase synchronisation (``Synchronization.Phase``): every joint's profile is the same
+        profile scaled, so the move runs along the straight joint-space segment q0 → q1 (what a
+        collision-checked via-point path needs). Otherwise time synchronisation: the joints
+        start and stop together, each on its own profile.
 
     Returns
     -------
@@ -102,7 +108,7 @@ def jerk_limited_move(
     inp.max_velocity = v.tolist()
     inp.max_acceleration = a.tolist()
     inp.max_jerk = j.tolist()
-    inp.synchronization = Synchronization.Time
+    inp.synchronization = Synchronization.Phase if straight else Synchronization.Time
     inp.duration_discretization = DurationDiscretization.Discrete
     traj = Trajectory(n)
     try:
