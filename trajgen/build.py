@@ -18,7 +18,7 @@ from .contact import ContactTask
 from .errors import InputError
 from .fileio import sha256_file
 from .geometry import frame_from_normal_tangent
-from .integrator import IntegratorSettings, NullSpaceIntegrator
+from .integrator import IntegratorSettings, NullSpaceIntegrator, path_turn_allowance
 from .limits import MAX_PROGRAM_SAMPLES, MAX_SUB_STEPS
 from .objectives.clearance import ClearanceObjective
 from .objectives.joint_limits import JointLimitObjective
@@ -189,6 +189,7 @@ def build_setup(req) -> Setup:
     check_derived_sizes(cell, path, req.path, robot, poses, settings)
     hv = np.array([spec.inertia_of(j) for j in tool.joint_names])
     integrator = NullSpaceIntegrator(task, objectives, monitors, hv, settings)
+    integrator.turn_allowance = path_turn_allowance(poses)
     integrator.on_target = target.set
     seeds = _virtual_seeds(tool, opt.seeds)
     s_mm = path.arc_length_mm()

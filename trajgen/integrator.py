@@ -118,6 +118,28 @@ class IntegrationResult:
         return not self.failures
 
 
+#: Joint motion allowed per radian of the surface normal's own turn between two waypoints.
+TURN_ALLOWANCE = 2.0
+
+
+def path_turn_allowance(poses: list[pin.SE3]) -> np.ndarray:
+    """Per waypoint i (0 at the first), the joint step that the surface's own curvature demands
+    from waypoint i − 1 to i: TURN_ALLOWANCE × the turn of the contact normal, i.e. of the x and
+    y components of log3(R_{i−1}ᵀR_i) (the part about the normal, z, is the feed direction
+    turning: a corner of the path, not of the surface, and gets no allowance).
+
+    The discontinuity check (DESIGN.md §3, ``max_joint_step_deg``) is meant to catch posture
+    changes; a path sampled coarsely where the surface curves fast (a raster over the toe:
+    7–8° per waypoint) demands joint steps of about that turn, which are no posture change.
+    The check therefore allows max_joint_step plus this (docs/deviations.md).
+    """
+    out = np.zeros(len(poses))
+    for i in range(1, len(poses)):
+        w = pin.log3(poses[i - 1].rotation.T @ poses[i].rotation)
+        out[i] = TURN_ALLOWANCE * math.hypot(float(w[0]), float(w[1]))
+    return out
+
+
 class NullSpaceIntegrator:
     """Redundancy resolution with gradient projection along a path of contact poses.
 
@@ -177,6 +199,9 @@ class NullSpaceIntegrator:
         self.reference_drift = math.radians(20.0)  # farther from the corridor (a robot joint): recover
         self.reference_yield = 1.0  # criticality at which the objectives take over from the corridor
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
+        # per waypoint, the joint step the path's own turn demands on top of max_joint_step
+        # (:func:`path_turn_allowance`; None: max_joint_step alone)
+        self.turn_allowance: np.ndarray | None = None
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
 
     # -- one step ---------------------------------------------------------------------
@@ -690,10 +715,13 @@ class NullSpaceIntegrator:
         if q_prev is not None:
             d = np.abs(q[:n] - q_prev[:n])
             j = int(np.argmax(d))
-            if d[j] > st.max_joint_step:
+            allowed = st.max_joint_step
+            if self.turn_allowance is not None and r.index < len(self.turn_allowance):
+                allowed += float(self.turn_allowance[r.index])
+            if d[j] > allowed:
                 raw.append(
                     self._failure(
-                        r, "discontinuity", math.degrees(d[j]), math.degrees(st.max_joint_step),
+                        r, "discontinuity", math.degrees(d[j]), math.degrees(allowed),
                         "deg", self.task.robot.joint_names[j],
                     )
                 )

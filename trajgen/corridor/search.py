@@ -418,6 +418,7 @@ class CorridorSearch:
         self.samples, self.layer_waypoints = samples, wps  # kept for diagnosis and the tests
         # edges: per-joint reach between layers
         mjs = self.integ.settings.max_joint_step
+        allow = self.integ.turn_allowance
         reach = []
         for li in range(len(wps) - 1):
             k = wps[li + 1] - wps[li]
@@ -427,7 +428,9 @@ class CorridorSearch:
             # turn them over the waypoints between the layers (a brush's free roll absorbs a
             # raster's 180° turn at a pass end)
             rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
-            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach))), rv])
+            # plus what the path's own turn demands over the stretch (the integrator's allowance)
+            turn = 0.0 if allow is None else float(allow[wps[li] + 1: wps[li + 1] + 1].sum())
+            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach)) + turn), rv])
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
         E = layer_edges(self._layers(samples, wps), reach, weight) if tracks else []
