@@ -419,6 +419,9 @@ class CorridorSearch:
         # edges: per-joint reach between layers
         mjs = self.integ.settings.max_joint_step
         allow = self.integ.turn_allowance
+        feed_turn = np.zeros(len(poses))  # |turn about the normal| from waypoint i − 1 to i
+        for i in range(1, len(poses)):
+            feed_turn[i] = abs(float(pin.log3(poses[i - 1].rotation.T @ poses[i].rotation)[2]))
         reach = []
         for li in range(len(wps) - 1):
             k = wps[li + 1] - wps[li]
@@ -428,6 +431,10 @@ class CorridorSearch:
             # turn them over the waypoints between the layers (a brush's free roll absorbs a
             # raster's 180° turn at a pass end)
             rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
+            # a free roll turns with the feed direction (the frame's turn about the normal) as far
+            # as the path turns it: a raster's pass end may turn 80° between two waypoints
+            if rolls.size:
+                rv[rolls - n] += float(feed_turn[wps[li] + 1: wps[li + 1] + 1].sum())
             # plus what the path's own turn demands over the stretch (the integrator's allowance)
             turn = 0.0 if allow is None else float(allow[wps[li] + 1: wps[li + 1] + 1].sum())
             r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach)) + turn), rv])
