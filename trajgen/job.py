@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,32 +29,10 @@ from .outputs import (
 )
 from .pathcheck import annotate_failures
 from .plan import plan
+from .request import JobRequest  # re-exported: trajgen.job.JobRequest is the public name
 from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
-
-
-@dataclass
-class JobRequest:
-    """What to run. Paths as given by the user (relative to the working folder)."""
-
-    cell: Path
-    path: Path
-    out: Path
-    tool: str | None = None
-    formats: list[str] | None = None
-    report_html: bool = True
-    stamp: str | None = None  # explicit provenance timestamp; None = deterministic output
-    objectives: list[str] | None = None  # override optimize.objectives (ablations)
-    strategy: str | None = None  # override optimize.strategy
-    tool_type: str | None = None  # override the tool's type (e.g. "point" baseline)
-    global_search: str | None = None  # override optimize.global_search (auto | always | off)
-    verify: bool = True
-    # build the job in a hidden folder beside ``out`` and swap it in at the end (DESIGN.md §4.3);
-    # False when ``out`` is already a private temporary folder (the batch's)
-    staged: bool = True
-    on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
-    name: str | None = None  # the job's name in report.html (default: the name of ``out``)
-    check_path: bool = True  # trajgen.pathcheck before the run (off only for synthetic test paths)
+from .verify import verify_job
 
 
 @dataclass
@@ -218,16 +195,15 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     atomic_write_text(out / "report.json", _dump(report))
     timings["write"] = time.perf_counter() - t3
     if req.verify:
-        # the independent checker (trajgen verify) must pass before a job is declared ok
-        from .verify import verify_job
-
+        # the independent checker (trajgen verify) must pass before a job is declared ok; in this
+        # process it reuses the robot model and the scene built above (the same result as the CLI's)
         t4 = time.perf_counter()
         try:
-            check = verify_job(out)
+            check = verify_job(out, setup)
         except InputError as exc:  # the folder we just wrote is inconsistent: our bug
             raise RuntimeError(f"verification could not read the job just written: {exc}") from exc
         timings["verify"] = time.perf_counter() - t4
-        report["verify"] = {"ok": check.ok, "violations": len(check.violations)}
+        report["verify"] = check.report_block()
         if not check.ok:
             return not_converged(check.failures())
         atomic_write_text(out / "report.json", _dump(report))

@@ -1,4 +1,4 @@
-"""``trajgen verify JOBDIR``: check a written job folder independently (trajgen/verify.py).
+"""``trajgen verify JOBDIR``: check a written job folder independently (trajgen/verify/).
 
 Exit 0 when every check passes, 3 when any fails (each violation is named by its file and
 row, waypoint or knot), 2 when the folder is not the folder of an ``ok`` job.
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from ..verify import VerifyResult, verify_job
+from ..verify import MOTION_SAMPLES, PROCESS_SAMPLES, VerifyResult, verify_job
 
 
 def format_table(rows: list[list[str]]) -> str:
@@ -41,19 +41,23 @@ def render(result: VerifyResult) -> str:
 @click.argument("job_dir", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
 @click.option(
-    "--clearance-budget",
-    default=2.5,
+    "--samples",
+    default=PROCESS_SAMPLES,
     show_default=True,
-    type=float,
-    help="Time budget of the clearance check (s): every k-th process sample within it.",
+    type=click.IntRange(min=1),
+    help="Process samples of the clearance check besides the waypoints (every k-th, evenly spread).",
 )
-def verify(job_dir: Path, as_json: bool, clearance_budget: float) -> None:
+@click.option("--clearance-budget", type=float, hidden=True, help="No longer used (a fixed number of samples).")
+def verify(job_dir: Path, as_json: bool, samples: int, clearance_budget: float | None) -> None:
     """Check a job folder written by 'trajgen run': input hashes, sample times, joint limits,
     contact at every waypoint, clearance, and every controller file against program.csv.
 
     Exit 0 clean, 3 violations (each named), 2 not a job folder.
     """
-    res = verify_job(job_dir, clearance_budget_s=clearance_budget)
+    if clearance_budget is not None:
+        click.echo("trajgen: warning: --clearance-budget is no longer used: verify checks a fixed number "
+                   "of samples (--samples)", err=True)
+    res = verify_job(job_dir, process_samples=samples, motion_samples=MOTION_SAMPLES)
     if as_json:
         click.echo(json.dumps(res.as_dict(), indent=2))
     else:

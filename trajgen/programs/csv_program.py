@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from .. import jobreader
 from ..fileio import atomic_write_text
 from ..trajectory import JointTrajectory
 from ._common import commented, fmt, number, provenance
@@ -42,28 +42,10 @@ def write(traj: JointTrajectory, out_dir: Path, basename: str, options: dict | N
 
 
 def read_table(file: Path) -> tuple[list[str], list[list[str]], list[int]]:
-    """Header and data rows of a ``#``-commented CSV, with the file line number of each row."""
-    header: list[str] | None = None
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    with open(file, encoding="utf-8") as fh:
-        for no, raw in enumerate(fh, start=1):
-            s = raw.strip()
-            if not s or s.startswith("#"):
-                continue
-            cells = [c.strip() for c in s.split(",")]
-            if header is None:
-                header = cells
-                continue
-            if len(cells) != len(header):
-                raise InputError(
-                    f"expected {len(header)} columns ({','.join(header)}), got {len(cells)}", file, line=no
-                )
-            rows.append(cells)
-            lines.append(no)
-    if header is None or not header or header[0] != "t":
-        raise InputError("expected a header line starting with 't'", file, line=1)
-    return header, rows, lines
+    """Header and data rows of a ``#``-commented CSV whose header starts with ``t``, with the file
+    line number of each row (:func:`trajgen.jobreader.read_table`)."""
+    tab = jobreader.read_table(file, first_column="t")
+    return tab.header, tab.rows, tab.lines
 
 
 def parse_table(file: Path, scale: float) -> tuple[np.ndarray, np.ndarray, list[str]]:

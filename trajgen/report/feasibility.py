@@ -204,7 +204,7 @@ class FeasibilityMap:
 
     def __init__(self, file: Path) -> None:
         from ..errors import InputError
-        from .html import read_table
+        from ..jobreader import read_table
 
         file = Path(file)
         joint, unit = "", "rad"

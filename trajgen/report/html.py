@@ -26,7 +26,6 @@ Quantities and units:
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import io
 import json
@@ -34,13 +33,14 @@ import math
 import threading
 from collections.abc import Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..fileio import atomic_write_text
+from ..jobreader import Program, Table, read_program, read_table
 
 #: Columns metrics.csv must have (outputs.metrics_csv); virtual joints follow ``iterations``.
 METRICS_COLUMNS = (
@@ -74,78 +74,6 @@ code{background:#f4f4f4;padding:0 .2em}
 # --------------------------------------------------------------------------- reading
 
 
-@dataclass
-class Table:
-    """A CSV table: header, text cells by column, and the file line of each row."""
-
-    file: Path
-    header: list[str]
-    rows: list[list[str]]
-    lines: list[int]
-    _cache: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def has(self, name: str) -> bool:
-        return name in self.header
-
-    def text(self, name: str) -> list[str]:
-        k = self._col(name)
-        return [r[k] for r in self.rows]
-
-    def num(self, name: str) -> np.ndarray:
-        """Column as floats; empty cells are NaN. A cell that is not a number is an InputError."""
-        if name not in self._cache:
-            k = self._col(name)
-            out = np.empty(len(self.rows))
-            for i, r in enumerate(self.rows):
-                c = r[k]
-                try:
-                    out[i] = float(c) if c != "" else math.nan
-                except ValueError:
-                    raise InputError(
-                        f"column '{name}': expected a number, got {c!r}", self.file, line=self.lines[i]
-                    ) from None
-            self._cache[name] = out
-        return self._cache[name]
-
-    def _col(self, name: str) -> int:
-        try:
-            return self.header.index(name)
-        except ValueError:
-            raise InputError(
-                f"missing column '{name}' (header: {','.join(self.header)})", self.file, line=1
-            ) from None
-
-
-def read_table(file: Path) -> Table:
-    """Read a comma-separated table whose comment lines start with ``#``."""
-    header: list[str] | None = None
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    try:
-        fh = open(file, encoding="utf-8", newline="")
-    except OSError as exc:
-        raise InputError(f"cannot read the file ({exc.strerror})", file) from None
-    with fh:
-        for no, raw in enumerate(csv.reader(ln for ln in fh), start=1):
-            if not raw or (len(raw) == 1 and not raw[0].strip()) or raw[0].startswith("#"):
-                continue
-            cells = [c.strip() for c in raw]
-            if header is None:
-                header = cells
-                continue
-            if len(cells) != len(header):
-                raise InputError(f"expected {len(header)} columns ({','.join(header)}), got {len(cells)}",
-                                 file, line=no)
-            rows.append(cells)
-            lines.append(no)
-    if header is None:
-        raise InputError("expected a header line, found none", file, line=1)
-    return Table(Path(file), header, rows, lines)
-
-
 def read_report(job_dir: Path) -> dict:
     """``report.json`` of a job folder as a dict (InputError when missing or not JSON)."""
     file = Path(job_dir) / "report.json"
@@ -162,38 +90,6 @@ def read_report(job_dir: Path) -> dict:
     if not isinstance(rep, dict) or "status" not in rep:
         raise InputError("expected a JSON object with a 'status'", file, key="status")
     return rep
-
-
-@dataclass
-class Program:
-    """program.csv: times t (s), joints q (rad, shape (m, n)), joint names, phase of each sample."""
-
-    t: np.ndarray
-    q: np.ndarray
-    names: list[str]
-    phase: list[str]
-
-    def velocities(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        """Finite-difference velocities v_k = Δq/Δt (rad/s) at mid-sample times, and their phases."""
-        dt = np.diff(self.t)
-        v = np.diff(self.q, axis=0) / dt[:, None]
-        tm = 0.5 * (self.t[1:] + self.t[:-1])
-        return tm, v, self.phase[:-1]
-
-
-def read_program(file: Path) -> Program:
-    """Parse program.csv (``t,<joints>[,phase]``; ``#`` header lines)."""
-    tab = read_table(file)
-    if not tab.header or tab.header[0] != "t":
-        raise InputError("expected a header line starting with 't'", file, line=1)
-    names = [h for h in tab.header[1:] if h != "phase"]
-    t = tab.num("t")
-    q = np.column_stack([tab.num(n) for n in names]) if names else np.zeros((len(t), 0))
-    phase = tab.text("phase") if tab.has("phase") else ["process"] * len(t)
-    if len(t) >= 2 and np.any(np.diff(t) <= 0):
-        k = int(np.argmax(np.diff(t) <= 0)) + 1
-        raise InputError("expected increasing times in column 't'", file, line=tab.lines[k])
-    return Program(t, q, names, phase)
 
 
 @dataclass
@@ -224,7 +120,7 @@ def load_job(job_dir: Path) -> Job:
         for c in METRICS_COLUMNS:
             metrics._col(c)  # raises naming the missing column
     wps = read_table(d / "waypoints.csv") if (d / "waypoints.csv").is_file() else None
-    prog = read_program(d / "program.csv") if (d / "program.csv").is_file() else None
+    prog = read_program(d / "program.csv", increasing=True) if (d / "program.csv").is_file() else None
     return Job(d, rep, metrics, wps, prog)
 
 
