@@ -8,9 +8,14 @@ that another user (an upload service) can read the programs when the umask allow
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import secrets
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 
 def atomic_write_text(file: Path, text: str) -> None:
@@ -55,3 +60,34 @@ def sha256_file(file: str | Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def json_ready(
+    v: Any,
+    *,
+    sort_keys: bool = False,
+    finite: bool = False,
+    default: Callable[[Any], Any] | None = None,
+) -> Any:
+    """``v`` with numpy arrays and numbers turned into Python lists and numbers, for ``json.dumps``.
+
+    Dicts keep their keys and order (``sort_keys``: keys as ``str``, sorted), tuples become lists.
+    ``finite``: NaN and ±inf become None (JSON has no such numbers). ``default`` converts any
+    other object (e.g. ``str``); without it such an object is returned as it is.
+    """
+    if isinstance(v, dict):
+        if sort_keys:
+            return {str(k): json_ready(v[k], sort_keys=True, finite=finite, default=default)
+                    for k in sorted(v, key=str)}
+        return {k: json_ready(x, finite=finite, default=default) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [json_ready(x, sort_keys=sort_keys, finite=finite, default=default) for x in v]
+    if isinstance(v, np.ndarray):
+        return json_ready(v.tolist(), sort_keys=sort_keys, finite=finite, default=default)
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float):
+        return None if finite and not math.isfinite(v) else v
+    if v is None or isinstance(v, str | int | bool) or default is None:
+        return v
+    return default(v)

@@ -20,7 +20,7 @@ import pinocchio as pin
 from . import __version__
 from .build import Setup, build_setup
 from .errors import InputError, NotConvergedError
-from .fileio import atomic_write_text
+from .fileio import atomic_write_text, json_ready
 from .integrator import IntegrationResult
 from .outputs import (
     clear_program_files,
@@ -432,20 +432,11 @@ def _html(out: Path, req: JobRequest) -> None:
 
 
 def _dump(report: dict) -> str:
-    return json.dumps(_plain(report), indent=2, sort_keys=False) + "\n"
+    return json.dumps(json_ready(report, default=_se3), indent=2, sort_keys=False) + "\n"
 
 
-def _plain(v):
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.floating):
-        return float(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.ndarray):
-        return _plain(v.tolist())
+def _se3(v):
+    """report.json's form of a pose (the only non-JSON object a report holds)."""
     if isinstance(v, pin.SE3):
         return {"xyz": v.translation.tolist(), "R": v.rotation.tolist()}
     return v

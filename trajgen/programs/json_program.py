@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, json_ready
 from ..trajectory import JointTrajectory
 from ._common import MARKER, provenance
 
@@ -30,17 +30,8 @@ TIME_PRECISION_S = 0.0
 
 
 def _plain(v):
-    if isinstance(v, dict):
-        return {str(k): _plain(v[k]) for k in sorted(v, key=str)}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _plain(v.tolist())
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, (str, int, float, bool)) or v is None:
-        return v
-    return str(v)
+    """JSON-ready, keys sorted, anything else as text (the file's bytes depend on nothing else)."""
+    return json_ready(v, sort_keys=True, default=str)
 
 
 def write(traj: JointTrajectory, out_dir: Path, basename: str, options: dict | None) -> list[Path]:

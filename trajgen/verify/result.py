@@ -6,11 +6,12 @@ compute in rad, m and s."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ..fileio import json_ready
 
 
 @dataclass(frozen=True)
@@ -205,8 +206,4 @@ class VerifyResult:
 
 def _plain(v):
     """JSON-ready scalars (numpy numbers to Python's; non-finite floats to None)."""
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
+    return json_ready(v, finite=True)
