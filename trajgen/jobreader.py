@@ -74,7 +74,7 @@ class Table:
 
 def _cells(raw: str) -> list[str]:
     """The cells of one record (csv quoting only when the line has a quote)."""
-    cells = next(csv.reader([raw])) if '"' in raw else raw.split(",")
+    cells = next(csv.reader([raw], skipinitialspace=True)) if '"' in raw else raw.split(",")
     return [c.strip() for c in cells]
 
 
