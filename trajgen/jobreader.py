@@ -24,6 +24,10 @@ from .errors import InputError
 
 _RATE = re.compile(r"#\s*rate_hz:\s*([0-9.eE+-]+)")
 
+#: waypoints.csv as read: t (s), q (rad / m, robot then virtual joints), column names after t,
+#: the file line of each row.
+Waypoints = tuple[np.ndarray, np.ndarray, list[str], list[int]]
+
 
 @dataclass
 class Table:
@@ -179,7 +183,7 @@ def read_program(file: Path, increasing: bool = False) -> Program:
     return Program(t, q, names, phase, lines, rate, pcol is not None)
 
 
-def read_waypoints(file: Path) -> tuple[np.ndarray, np.ndarray, list[str], list[int]]:
+def read_waypoints(file: Path) -> Waypoints:
     """(t (s), q (rad / m), column names after t, file lines) of waypoints.csv."""
     file = Path(file)
     if not file.is_file():

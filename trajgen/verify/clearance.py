@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from ..build import Setup
 from ..jobreader import Program
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
@@ -24,7 +25,7 @@ PROCESS_SAMPLES = 500
 
 
 def check(
-    setup, prog: Program, qr_wp: np.ndarray | None, res: VerifyResult, samples: int = PROCESS_SAMPLES
+    setup: Setup, prog: Program, qr_wp: np.ndarray | None, res: VerifyResult, samples: int = PROCESS_SAMPLES
 ) -> None:
     """The clearance at the waypoint configurations ``qr_wp`` (from :func:`.contact.check`; None
     when unknown) and at ``samples`` process rows of program.csv, spread evenly."""

@@ -23,7 +23,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from ..jobreader import Program
+from ..build import Setup
+from ..jobreader import Program, Waypoints
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
 
@@ -36,7 +37,7 @@ def _program_interpolant(prog: Program):
     return lambda tt: spl(np.clip(tt, t0, t1))
 
 
-def contact_errors(setup, q_r: np.ndarray, q_v: np.ndarray, P: pin.SE3) -> tuple[float, float, float, float]:
+def contact_errors(setup: Setup, q_r: np.ndarray, q_v: np.ndarray, P: pin.SE3) -> tuple[float, float, float, float]:
     """(position error (m), orientation error (rad), rotation about the normal (rad), tilt (rad))
     of the contact at robot joints ``q_r`` and virtual joints ``q_v`` for the waypoint pose P.
 
@@ -59,7 +60,7 @@ def contact_errors(setup, q_r: np.ndarray, q_v: np.ndarray, P: pin.SE3) -> tuple
     return pos, float(np.linalg.norm(w)), abs(float(w[2])), float(np.hypot(w[0], w[1]))
 
 
-def check(setup, prog: Program, wp, relaxed: np.ndarray, res: VerifyResult) -> np.ndarray | None:
+def check(setup: Setup, prog: Program, wp: Waypoints, relaxed: np.ndarray, res: VerifyResult) -> np.ndarray | None:
     """Contact at every waypoint; returns the robot joints q_r(t_i) used (m × n)."""
     t_wp, q_wp, _, lines = wp
     n, nv = setup.robot.n, setup.tool.n

@@ -21,7 +21,7 @@ from ..build import Setup, build_setup
 from ..cell import load_cell
 from ..errors import InputError
 from ..fileio import sha256_file
-from ..jobreader import Program
+from ..jobreader import Program, Waypoints
 from ..request import JobRequest
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
@@ -139,7 +139,7 @@ def check_hashes_after_build(setup: Setup, report: dict, res: VerifyResult) -> N
             res.violations.append(_input_changed(key, p, sha, item["sha256"]))
 
 
-def check_joint_names(setup: Setup, report: dict, prog: Program, wp, res: VerifyResult) -> None:
+def check_joint_names(setup: Setup, report: dict, prog: Program, wp: Waypoints, res: VerifyResult) -> None:
     """The joint columns of program.csv, waypoints.csv and report.json are the cell's."""
     robot = list(setup.robot.joint_names)
     virt = list(setup.tool.joint_names)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..build import Setup
 from ..jobreader import Program
 from ..programs import WRITERS
 from ..retime.limits_check import check_limits, divided_difference
@@ -28,7 +29,8 @@ from .result import CheckSummary, VerifyResult, VerifyViolation
 RELATIVE_TOLERANCE = {"velocity": 1e-4, "acceleration": 1e-3, "jerk": 1e-3}
 
 
-def check(setup, prog: Program, res: VerifyResult) -> None:
+def check(setup: Setup, prog: Program, res: VerifyResult) -> None:
+    """Position, velocity, acceleration and jerk of program.csv's rows (summary rows of each)."""
     r = setup.robot
     eps_q = WRITERS["csv"].joint_precision_rad
     t, q = prog.t, prog.q

@@ -13,13 +13,14 @@ import math
 import numpy as np
 
 from ..jobreader import Program
+from ..scene import CollisionScene
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
 #: Approach and retract samples checked (every k-th, k = ⌈n / MOTION_SAMPLES⌉, and the last).
 MOTION_SAMPLES = 200
 
 
-def check(scene, prog: Program, res: VerifyResult, samples: int = MOTION_SAMPLES) -> None:
+def check(scene: CollisionScene, prog: Program, res: VerifyResult, samples: int = MOTION_SAMPLES) -> None:
     """Approach and retract (ruckig moves outside the process): no checked pair in contact
     (``in_collision``, exact geometry with the closed-mesh containment test) at every k-th
     sample, k = ⌈n / ``samples``⌉, and the last. Clearance_min is a process requirement (DESIGN.md §3) and

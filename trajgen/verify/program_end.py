@@ -16,12 +16,13 @@ import math
 
 import numpy as np
 
-from ..jobreader import Program
+from ..build import Setup
+from ..jobreader import Program, Waypoints
 from ..programs import WRITERS
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
 
-def check(setup, report: dict, prog: Program, wp, res: VerifyResult) -> None:
+def check(setup: Setup | None, report: dict, prog: Program, wp: Waypoints, res: VerifyResult) -> None:
     """program.csv is whole: phases in order and where waypoints.csv's timing puts them, and the
     program ends at rest at the retract's end pose (home) with the rows report.json states."""
     eps_q = WRITERS["csv"].joint_precision_rad

@@ -58,6 +58,8 @@ def _controller_files(job_dir: Path) -> list[Path]:
 def check(
     job_dir: Path, report: dict, prog: Program, amax: np.ndarray | None, res: VerifyResult
 ) -> None:
+    """Every controller file of the folder against program.csv, and report.json's ``outputs``
+    present (``amax``: the robot's acceleration limits, rad/s², for the resampled streams)."""
     summ = CheckSummary(unit="deg", note="largest |knot − program.csv| over all files")
     res.summary["programs"] = summ
     present = {p.name for p in job_dir.iterdir()}
