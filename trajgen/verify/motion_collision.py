@@ -16,8 +16,9 @@ from ..jobreader import Program
 from ..scene import CollisionScene
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
-#: Approach and retract samples checked (every k-th, k = ⌈n / MOTION_SAMPLES⌉, and the last).
-MOTION_SAMPLES = 200
+#: Approach and retract samples checked (every k-th, k = ⌈n / MOTION_SAMPLES⌉, and the last): on the
+#: demo every 3rd row, finer than the job's own sweep check (every 5th, trajgen/job.py).
+MOTION_SAMPLES = 400
 
 
 def check(scene: CollisionScene, prog: Program, res: VerifyResult, samples: int = MOTION_SAMPLES) -> None:
