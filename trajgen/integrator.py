@@ -15,7 +15,9 @@ motion (Δx_d) and the feedback on the current error (gain K = ``optimize.gain``
 waypoint and reported, never hidden. Each step is bounded (a trust region per joint),
 so a light virtual mechanism cannot make H⁻¹∇p explode, and the null step length is
 α = k · ramp(criticality) · Δ_null / max|N H⁻¹∇p| (normalised gradient projection:
-the projected step's length grows as c², c = criticality ≤ 2).
+the projected step's length grows as c², c = criticality ≤ 2). The maths of one step is in
+:mod:`trajgen.nullspace`, one pure function per equation; :meth:`NullSpaceIntegrator.step`
+composes them.
 
 Between waypoints the target moves in sub-steps of at most ``step`` (position linear,
 orientation slerp), each with its null-space step. At each waypoint a few closed-loop
@@ -35,10 +37,10 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-import eigenpy
 import numpy as np
 import pinocchio as pin
 
+from . import nullspace as ns
 from .contact import ContactTask, TaskEvaluation
 from .objectives.base import Objective, ObjectiveValue, StepContext
 
@@ -191,6 +193,11 @@ class NullSpaceIntegrator:
     ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
         """One redundancy-resolution step at q towards the target P. Returns (q_next, eval, active).
 
+        Composes the functions of :mod:`trajgen.nullspace`: the weighted damped inverse of the
+        task rows, the task step, the normalised null step of the acting objective, the
+        corridor's pull and the tilt rows (each in the null space of the task and of the acting
+        objective), then the trust region.
+
         ``ev`` may pass the task evaluated at (q, P) already; the returned one is at q, not q_next.
         ``null=False``: the objective's null step only when it is at or past its threshold
         (criticality ≥ 1); the task step (tracked tilt rows included) as always.
@@ -212,12 +219,10 @@ class NullSpaceIntegrator:
         H = self._H
         # CRBA fills the upper triangle; Eigen's LLT reads the lower one: pass the transpose
         H[:n, :n] = self.task.robot.inertia_upper(q[:n]).T
-        llt = eigenpy.LLT(H)
-        WJt = llt.solve(J.T)  # H⁻¹ Jᵀ
-        solve = self._damped_inverse(J @ WJt)  # (J H⁻¹ Jᵀ + λ² I)⁻¹, λ = 0 away from singularities
-        dq = WJt @ solve(e)
+        inv = ns.task_inverse(H, J, st.damping_threshold, st.damping_max)
+        dq = ns.task_step(inv, e)
         active = None
-        grad, w = None, None  # the acting objective's gradient and its projection N H⁻¹ ∇p
+        objective = None  # the acting objective's constraint on the lower-priority tasks
         if self.objectives:
             ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=ev.jacobian, extra={"eval": ev})
             values = self._objective_values(ctx)
@@ -226,119 +231,53 @@ class NullSpaceIntegrator:
             # past their thresholds; below them the corridor steers the null space
             follow = q_ref is not None and crit < self.reference_yield
             if (crit > 0.0 if null else crit >= 1.0) and not follow and np.any(grad):
-                z = -llt.solve(grad)
-                zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p), N = I − J̄ J
-                zl = zn.tolist()
-                zmax = max(abs(a) / b for a, b in zip(zl, self._max_null_l, strict=True))
-                # skip a projection that is numerically nothing (no redundancy left for p)
-                if zmax > 0.0 and max(map(abs, zl)) > 1e-9 * max(map(abs, z.tolist())):
-                    dq = dq + (st.null_gain * _ramp(crit) / zmax) * zn
-                    w = -zn
+                moved = ns.null_step(inv, grad, st.null_gain * ns.ramp(crit), self._max_null_l)
+                if moved is not None:
+                    dq = dq + moved[0]
+                    objective = ns.objective_direction(grad, moved[1])
         if q_ref is not None:
-            dq = dq + self._reference_step(q, q_ref, WJt, solve, J, grad if w is not None else None, w)
+            dq = dq + self._reference_step(q, q_ref, inv, objective)
         if relaxed:
-            dq = dq + self._tilt_step(ev, llt, J, WJt, solve, grad if w is not None else None, w, dq)
-        dq = self._trust_region(dq)
+            dq = dq + self._tilt_step(ev, inv, objective, dq)
+        dq = ns.trust_region(dq, self._max_step_l)
         self.steps += 1
         return q + dq, ev, active
 
-    def _reference_step(self, q, q_ref, WJt, solve, J, grad, w) -> np.ndarray:
+    def _reference_step(
+        self, q: np.ndarray, q_ref: np.ndarray, inv: ns.TaskInverse, objective: ns.ObjectiveDirection | None
+    ) -> np.ndarray:
         """The pull towards the corridor, as the lowest-priority task::
 
             Δq_c = N_A z,   z = k_c (q_ref − q)
 
         with N_A the H-weighted projector onto the null space of the task J and, when an
-        objective acts, of its gradient g (N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g, as in
-        :meth:`_tilt_step`): the corridor steers only the freedom that the task and the critical
-        objective leave, and never fights either to first order. Bounded per joint by the
-        null-step trust region, or (``reference_fast``, a recovery attempt) by half the step's
-        trust region: a corridor may ask for a fast reconfiguration (a 7-axis arm's self-motion)
-        that the objectives' null step could not follow.
+        objective acts, of its gradient g (:func:`trajgen.nullspace.project`): the corridor steers
+        only the freedom that the task and the critical objective leave, and never fights either
+        to first order. Bounded per joint by the null-step trust region, or (``reference_fast``, a
+        recovery attempt) by half the step's trust region: a corridor may ask for a fast
+        reconfiguration (a 7-axis arm's self-motion) that the objectives' null step could not
+        follow.
         """
-        z = self.reference_gain * (q_ref - q)
-        zn = z - WJt @ solve(J @ z)
-        if grad is not None:
-            gw = float(grad @ w)
-            if gw > 1e-12 * float(grad @ grad):
-                zn = zn - w * (float(grad @ zn) / gw)
+        zn = ns.project(inv, self.reference_gain * (q_ref - q), objective)
         if self.reference_fast:
-            over = max(2.0 * abs(a) / b for a, b in zip(zn.tolist(), self._max_step_l, strict=True))
-        else:
-            over = max(abs(a) / b for a, b in zip(zn.tolist(), self._max_null_l, strict=True))
-        return zn / over if over > 1.0 else zn
-
-    def _trust_region(self, dq: np.ndarray) -> np.ndarray:
-        """The step scaled as a whole into the per-joint trust region |Δq_j| ≤ m_j.
-
-        (Trimming the null-space part first, keeping the task part whole, was tried: it starved
-        the finishing roller's light virtual joint s of null motion at the pass ends.)
-        """
-        over = max(abs(a) / b for a, b in zip(dq.tolist(), self._max_step_l, strict=True))
-        return dq / over if over > 1.0 else dq
-
-    def _damped_inverse(self, A: np.ndarray):
-        """b ↦ (A + λ² I)⁻¹ b for a symmetric positive semi-definite A (k × k).
-
-        Cholesky with λ = 0 unless A is near singular (Eigen's rcond estimate of λ_min/λ_max below
-        the threshold), then damped least squares from the eigen-decomposition:
-        λ² = (1 − ratio/thr²) · damping_max · λ_max.
-        """
-        st = self.settings
-        llt_a = eigenpy.LLT(A)
-        thr2 = st.damping_threshold**2
-        if llt_a.info() == eigenpy.ComputationInfo.Success and llt_a.rcond() > 4.0 * thr2:
-            return llt_a.solve
-        es = eigenpy.SelfAdjointEigenSolver(A)
-        lam = es.eigenvalues()
-        U = es.eigenvectors()
-        lmax = max(float(lam[-1]), 1e-300)
-        ratio2 = max(float(lam[0]), 0.0) / lmax
-        damp = (1.0 - ratio2 / thr2) * st.damping_max * lmax if ratio2 < thr2 else 0.0
-        Ainv = (U / (lam + damp)) @ U.T
-
-        def solve(b, Ainv=Ainv):
-            return Ainv @ b
-
-        return solve
+            return ns.trust_region(zn, self._max_step_l, 2.0)
+        return ns.trust_region(zn, self._max_null_l)
 
     def _tilt_step(
-        self, ev: TaskEvaluation, llt, J: np.ndarray, WJt: np.ndarray, solve, grad, w, dq: np.ndarray
+        self, ev: TaskEvaluation, inv: ns.TaskInverse, objective: ns.ObjectiveDirection | None, dq: np.ndarray
     ) -> np.ndarray:
-        """Orientation tracking of the relaxed (tilt) rows as the lowest-priority task (eqs. 25–26).
+        """The relaxed (tilt) rows' step after the step ``dq`` so far (:func:`trajgen.nullspace.tilt_step`).
 
-        Priorities: the remaining task rows J (primary), the critical objective's gradient g
-        (secondary, when it acts), then the tilt rows J_t. With the H-weighted null-space projector
-        of A = [J; gᵀ], built in sequence as N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J and
-        N_A = N_J − w gᵀN_J / (gᵀw), w = N_J H⁻¹ g (so that J N_A = 0 and gᵀN_A = 0), the tilt step
-
-            Δq_t = (J_t N_A)^#_H (K e_t − J_t Δq)
-
-        removes the tilt error e_t as far as the null space left by the primary task and the
-        objective allows, without disturbing either to first order ((J_t N_A)^#_H = H⁻¹(J_t N_A)ᵀ
-        (J_t N_A H⁻¹ (J_t N_A)ᵀ + λ²I)⁻¹ lies in the range of N_A). The tolerance is kept by the
-        adaptation (restore when the tilt passes it). The step is bounded per joint by the
-        null-step trust region.
-
-        ``grad`` and ``w`` = N_J H⁻¹ g (the step's own projection of g) are None when no objective
-        acts.
+        Priorities: the remaining task rows (primary, ``inv``), the critical objective's gradient
+        (secondary, when it acts), then the tilt rows, whose error K e_t − J_t Δq is removed as far
+        as the null space left by both allows. The tolerance is kept by the adaptation (restore
+        when the tilt passes it).
         """
         st = self.settings
         rr = list(st.relax_rows)
         Jt = ev.jacobian[rr]
         r = ev.error[rr] * st.gain - Jt @ dq
-        sJ = solve(J)  # (J H⁻¹ Jᵀ)⁻¹ J
-        JtN = Jt - (Jt @ WJt) @ sJ  # J_t N_J, N_J = I − H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹J
-        if grad is not None:
-            # N_A = N_J − w gᵀN_J / (gᵀw): also keep gᵀΔq = 0
-            gw = float(grad @ w)
-            if gw > 1e-12 * float(grad @ grad):
-                gN = grad - (grad @ WJt) @ sJ
-                JtN = JtN - np.outer(Jt @ w, gN) / gw
-        WB = llt.solve(JtN.T)  # H⁻¹ (J_t N_A)ᵀ
-        dq_t = WB @ self._damped_inverse(JtN @ WB)(r)
-        # bounded like the objective's null step, so that it never crowds out the primary task
-        over = max(abs(a) / b for a, b in zip(dq_t.tolist(), self._max_null_l, strict=True))
-        return dq_t / over if over > 1.0 else dq_t
+        return ns.tilt_step(inv, Jt, r, objective, st.damping_threshold, st.damping_max, self._max_null_l)
 
     def _select(self, values: list[ObjectiveValue]) -> tuple[np.ndarray, float, ObjectiveValue | None]:
         """Most-critical objective (paper §4) or a weighted sum of all."""
@@ -853,14 +792,6 @@ class _PathRun:
             seed_q=self.seed_q,
             adaptations=list(self.adaptations),
         )
-
-
-def _ramp(criticality: float) -> float:
-    """Null-step scale for a criticality c: c² up to c = 2 (4 ×), so the null motion fades in
-    smoothly as an objective enters its zone (no jitter at the zone's edge) and acts harder
-    once the margin is at or past its threshold."""
-    c = min(max(criticality, 0.0), 2.0)
-    return c * c
 
 
 def merge_failures(raw: list[dict]) -> list[dict]:
