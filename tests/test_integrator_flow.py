@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from trajgen import nullspace as ns
 from trajgen.build import build_setup
 from trajgen.job import JobRequest
 
@@ -82,9 +83,9 @@ def test_tiny_paths(tmp_path, rows):
 
 
 def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
-    """The relaxed rows' step (lowest priority) lies in the H-weighted null space of the remaining task
-    rows and of the critical objective's gradient, and it does reduce the tilt error."""
-    import eigenpy
+    """The relaxed rows' step (lowest priority, trajgen.nullspace.tilt_step) on the real PA-10 with its
+    CRBA inertia lies in the H-weighted null space of the remaining task rows and of the critical
+    objective's gradient, stays in the null-step trust region, and does reduce the tilt error."""
     import yaml
 
     d = yaml.safe_load(CELL.read_text())
@@ -95,9 +96,11 @@ def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
     cell.write_text(yaml.safe_dump(d, sort_keys=False))
     s = build_setup(JobRequest(cell, head_of_path(tmp_path, ROUGHING, 5), Path("unused")))
     integ = s.integrator
-    assert integ.settings.relax_rows == (3, 4)
+    st = integ.settings
+    assert st.relax_rows == (3, 4)
     rng = np.random.default_rng(2)
     q0 = integ.seed(s.poses[0], s.robot.home, s.qv_seeds)
+    bounds = integ.max_null.tolist()
     for _ in range(5):
         q = q0 + rng.normal(0.0, 0.02, q0.size)
         ev = s.task.evaluate(q, s.poses[0])
@@ -105,19 +108,19 @@ def test_tilt_step_keeps_the_primary_task_and_the_objective_direction(tmp_path):
         H = np.zeros((integ.dof, integ.dof))
         H[: integ.n, : integ.n] = s.robot.inertia(q[: integ.n])
         H[integ.n:, integ.n:] = np.diag(integ.Hv)
-        llt = eigenpy.LLT(H)
-        WJt = llt.solve(J.T)
-        solve = integ._damped_inverse(J @ WJt)
+        inv = ns.task_inverse(H, J, st.damping_threshold, st.damping_max)
         grad = rng.normal(0.0, 1.0, integ.dof) * 50.0  # any objective gradient, badly scaled on purpose
-        dq = WJt @ solve(ev.error[integ.relaxed_rows])
-        w = llt.solve(grad)
-        w = w - WJt @ solve(J @ w)  # N_J H⁻¹ g, as the step hands it over
-        dq_t = integ._tilt_step(ev, llt, J, WJt, solve, grad, w, dq)
-        assert np.abs(dq_t).max() > 1e-6
-        np.testing.assert_allclose(J @ dq_t, 0.0, atol=1e-9 * max(1.0, np.abs(dq_t).max()))
-        assert abs(grad @ dq_t) <= 1e-9 * np.linalg.norm(grad) * np.linalg.norm(dq_t) * 10
+        dq = ns.task_step(inv, ev.error[integ.relaxed_rows])
+        w = ns.project(inv, inv.h_solve(grad))  # N_J H⁻¹ g, as the null step hands it over
+        objective = ns.objective_direction(grad, w)
+        assert objective is not None
         Jt = ev.jacobian[[3, 4]]
         r = ev.error[[3, 4]] - Jt @ dq
+        dq_t = ns.tilt_step(inv, Jt, r, objective, st.damping_threshold, st.damping_max, bounds)
+        assert np.abs(dq_t).max() > 1e-6
+        assert np.all(np.abs(dq_t) <= integ.max_null * (1.0 + 1e-12))
+        np.testing.assert_allclose(J @ dq_t, 0.0, atol=1e-9 * max(1.0, np.abs(dq_t).max()))
+        assert abs(grad @ dq_t) <= 1e-9 * np.linalg.norm(grad) * np.linalg.norm(dq_t) * 10
         assert np.linalg.norm(r - Jt @ dq_t) < np.linalg.norm(r)  # the tilt residual shrinks
 
 

@@ -37,7 +37,8 @@ class TaskInverse:
     Attributes
     ----------
     J:
-        The task Jacobian (k × dof).
+        The task Jacobian (k × dof, k ≥ 2: eigenpy hands the solve of a dof × 1 right-hand side
+        back as a vector).
     h_solve:
         b ↦ H⁻¹ b (Cholesky of H).
     WJt:
