@@ -160,3 +160,40 @@ def test_settle_clears_the_margins_left_by_the_seed_loop(tmp_path, qv_deg):
     assert ev2.orientation_error <= 0.5 * integ.settings.tol_orientation
     q3, _ = integ.settle(q2.copy(), P0, ev2, integ.settings.seed_iterations)
     np.testing.assert_array_equal(q3, q2)
+
+
+def test_fused_step_equals_the_composed_step_over_the_demo(tmp_path):
+    """The fused step (the default) gives the reference composed step's configurations over the whole
+    demo path (the cell's objectives): the same integration, and step by step the same next
+    configuration from every state the integration went through. Bit-equal, not only within
+    1e-12: the same operations in the same order, so that the written programs stay byte-identical."""
+    s = build_setup(JobRequest(CELL, ROUGHING, Path("unused")))
+    integ = s.integrator
+    assert integ.fused
+    calls = []
+    fused = integ._fused_step
+
+    def recording(q, P, ev, null):
+        calls.append((q.copy(), P, ev, null, integ._memo))
+        return fused(q, P, ev, null)
+
+    integ._fused_step = recording
+    res = integ.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    integ._fused_step = fused
+    assert res.converged and len(calls) == res.steps > len(s.poses)
+    integ.fused = False
+    ref = integ.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
+    np.testing.assert_allclose(res.q, ref.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_array_equal(res.q, ref.q)
+    assert ref.steps == res.steps
+    assert [r.iterations for r in res.records] == [r.iterations for r in ref.records]
+    moved = 0
+    for q, P, ev, null, memo in calls[::3]:
+        integ._memo = memo
+        a, _, act_a = integ._fused_step(q, P, ev, null)
+        integ._memo = memo
+        b, _, act_b = integ.composed_step(q, P, False, ev, null)
+        np.testing.assert_array_equal(a, b)
+        assert (act_a is None) == (act_b is None) and (act_a is None or act_a.name == act_b.name)
+        moved += act_a is not None and act_a.criticality > 0.0
+    assert moved > 10  # the null step took part, not only the task step

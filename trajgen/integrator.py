@@ -37,6 +37,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -47,6 +48,8 @@ from .objectives.base import Objective, ObjectiveValue, StepContext
 FAILURE_KINDS = (
     "unreachable", "joint_limit", "collision", "singularity", "discontinuity", "tolerance", "infeasible",
 )
+
+_LLT_OK = eigenpy.ComputationInfo.Success
 
 #: What automatic recovery tries on a failing stretch, in order (factors on ``null_gain``,
 #: ``step`` and the corridor pull, or a value of ``correction_null_steps``). These replace the
@@ -180,6 +183,11 @@ class NullSpaceIntegrator:
         self.reference_yield = 1.0  # criticality at which the objectives take over from the corridor
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
+        # the fused step (:meth:`_fused_step`) for the common case: the same operations as
+        # :meth:`composed_step` in the same order, so the same bits, with less Python around them
+        self.fused = True
+        self._max_step_a = np.asarray(self._max_step_l, dtype=float)
+        self._max_null_a = np.asarray(self._max_null_l, dtype=float)
 
     # -- one step ---------------------------------------------------------------------
     def step(
@@ -192,6 +200,25 @@ class NullSpaceIntegrator:
         q_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
         """One redundancy-resolution step at q towards the target P. Returns (q_next, eval, active).
+
+        :meth:`composed_step` is the reference; with :attr:`fused` (the default) a step that
+        tracks every task row and follows no corridor is taken by :meth:`_fused_step`, which
+        gives the same configuration to the bit, faster.
+        """
+        if self.fused and not relaxed and q_ref is None:
+            return self._fused_step(q, P, ev, null)
+        return self.composed_step(q, P, relaxed, ev, null, q_ref)
+
+    def composed_step(
+        self,
+        q: np.ndarray,
+        P: pin.SE3,
+        relaxed: bool = False,
+        ev: TaskEvaluation | None = None,
+        null: bool = True,
+        q_ref: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
+        """The reference step (arguments and result as :meth:`step`).
 
         Composes the functions of :mod:`trajgen.nullspace`: the weighted damped inverse of the
         task rows, the task step, the normalised null step of the acting objective, the
@@ -240,6 +267,52 @@ class NullSpaceIntegrator:
         if relaxed:
             dq = dq + self._tilt_step(ev, inv, objective, dq)
         dq = ns.trust_region(dq, self._max_step_l)
+        self.steps += 1
+        return q + dq, ev, active
+
+    def _fused_step(
+        self, q: np.ndarray, P: pin.SE3, ev: TaskEvaluation | None, null: bool
+    ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
+        """:meth:`composed_step` with every task row tracked and no corridor, in one function.
+
+        The same floating-point operations in the same order (Cholesky of H and of J H⁻¹ Jᵀ by
+        Eigen, the same products; per-joint maxima over the same quotients, taken by numpy):
+        the same bits. What it leaves out is Python: no intermediate objects, no constraint for
+        lower-priority tasks (there are none), the bounds as arrays.
+        """
+        st = self.settings
+        n = self.n
+        if self.on_target is not None:
+            self.on_target(P)
+        if ev is None:
+            ev = self.task.evaluate(q, P)
+        J = ev.jacobian
+        H = self._H
+        # CRBA fills the upper triangle; Eigen's LLT reads the lower one: pass the transpose
+        H[:n, :n] = self.task.robot.inertia_upper(q[:n]).T
+        llt = eigenpy.LLT(H)
+        WJt = llt.solve(J.T)  # H⁻¹ Jᵀ
+        A = J @ WJt
+        llt_a = eigenpy.LLT(A)
+        if llt_a.info() == _LLT_OK and llt_a.rcond() > 4.0 * st.damping_threshold**2:
+            solve = llt_a.solve  # λ = 0 (ns.damped_solver's test)
+        else:
+            solve = ns.damped_solver(A, st.damping_threshold, st.damping_max)
+        dq = WJt @ solve(ev.error * st.gain)  # J^# K e
+        active = None
+        if self.objectives:
+            ctx = StepContext(q=q, n=n, robot=self.task.robot, jacobian=J, extra={"eval": ev})
+            grad, crit, active = self._select(self._objective_values(ctx))
+            if (crit > 0.0 if null else crit >= 1.0) and grad.any():
+                z = -llt.solve(grad)
+                zn = z - WJt @ solve(J @ z)  # N H⁻¹(−∇p)
+                za = np.abs(zn)
+                zmax = float((za / self._max_null_a).max())
+                if zmax > 0.0 and za.max() > 1e-9 * np.abs(z).max():
+                    dq = dq + (st.null_gain * ns.ramp(crit) / zmax) * zn
+        over = float((np.abs(dq) / self._max_step_a).max())
+        if over > 1.0:
+            dq = dq / over
         self.steps += 1
         return q + dq, ev, active
 
