@@ -472,7 +472,8 @@ class NullSpaceIntegrator:
         of the step) are reused.
         """
         memo = self._memo
-        hit = memo is not None and np.array_equal(memo[0], ctx.q)
+        # the same test as np.array_equal (shape, then each float ==), without its overhead
+        hit = memo is not None and memo[0].tolist() == ctx.q.tolist()
         return [
             memo[1][k] if hit and getattr(o, "target_free", False) else o.evaluate(ctx)
             for k, o in enumerate(self.objectives)
