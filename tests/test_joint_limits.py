@@ -54,3 +54,21 @@ def test_descent_moves_away_from_the_nearer_limit():
     assert v.where == "b" or v.where == "a"
     assert 0.0 < v.criticality <= 1.0
     assert v.margin == min(1.0 - 0.95, 2.0 - 1.9)
+
+
+def test_evaluate_gives_value_and_gradient_bits_and_the_nearest_joint():
+    """evaluate's one-pass loop returns value_and_gradient's p and ∂p/∂q bit for bit, and the joint
+    with the smallest δ/ε (the first of equal ones) as margin, criticality and where."""
+    obj = make()
+    rng = np.random.default_rng(3)
+    for k in range(500):
+        q = rng.uniform(obj.lower - 0.05, obj.upper + 0.05)
+        if k % 5 == 0:  # a tie: joints a and b at the same relative distance from their lower limits
+            q[0], q[1] = obj.lower[0] + 0.1, obj.lower[1] + 0.15
+        v = obj.evaluate(StepContext(q=q, n=3, robot=None))
+        p, g, delta = obj.value_and_gradient(q)
+        rel = delta / obj.epsilon
+        j = int(np.argmin(rel))
+        assert v.value == p and np.array_equal(v.gradient, g)
+        assert v.where == obj.names[j] and v.margin == delta[j]
+        assert v.criticality == max(0.0, 1.0 - rel[j])

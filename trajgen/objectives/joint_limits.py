@@ -16,6 +16,7 @@ The same rule covers the virtual joints (their ranges are limits like any other)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -84,15 +85,35 @@ class JointLimitObjective:
         return p, np.array(grad), np.array(delta)
 
     def evaluate(self, ctx: StepContext) -> ObjectiveValue:
-        p, grad, delta = self.value_and_gradient(ctx.q)
-        rel = [d / e for d, e in zip(delta.tolist(), self._eps, strict=True)]
-        j = min(range(len(rel)), key=rel.__getitem__)
+        """p, ∂p/∂q and the criticality of the joint nearest its limit (relative to ε) at ``ctx.q``.
+
+        :meth:`value_and_gradient`'s loop (the same operations, so the same bits) that also finds
+        that joint on the way: one pass over the joints in plain floats.
+        """
+        p = 0.0
+        grad = [0.0] * len(self._lo)
+        j, rel_j, d_j = 0, math.inf, 0.0
+        for k, (qk, lo, hi, eps, w) in enumerate(
+            zip(ctx.q.tolist(), self._lo, self._hi, self._eps, self._w, strict=True)
+        ):
+            d_lo, d_hi = qk - lo, hi - qk
+            if d_hi < d_lo:
+                d, sign = d_hi, -1.0
+            else:
+                d, sign = d_lo, 1.0
+            rel = d / eps
+            if rel < rel_j:  # the first of equal minima
+                j, rel_j, d_j = k, rel, d
+            if d < eps:
+                v = (eps - d) / eps
+                p += 0.5 * w * v * v
+                grad[k] = -w * v / eps * sign
         return ObjectiveValue(
             name=self.name,
             value=p,
-            gradient=grad,
-            criticality=max(0.0, 1.0 - rel[j]),
-            margin=float(delta[j]),
+            gradient=np.array(grad),
+            criticality=max(0.0, 1.0 - rel_j),
+            margin=d_j,
             threshold=0.0,
             where=self.names[j],
         )
