@@ -171,16 +171,17 @@ def test_fused_step_equals_the_composed_step_over_the_demo(tmp_path):
     integ = s.integrator
     assert integ.fused
     calls = []
-    fused = integ._fused_step
+    step = integ.step
 
-    def recording(q, P, ev, null):
-        calls.append((q.copy(), P, ev, null, integ._memo))
-        return fused(q, P, ev, null)
+    def recording(q, P, relaxed=False, ev=None, null=True, q_ref=None):
+        calls.append((q.copy(), P, relaxed, ev, null, q_ref))
+        return step(q, P, relaxed, ev, null, q_ref)
 
-    integ._fused_step = recording
+    integ.step = recording
     res = integ.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
-    integ._fused_step = fused
+    del integ.step
     assert res.converged and len(calls) == res.steps > len(s.poses)
+    assert not any(c[2] or c[5] is not None for c in calls)  # every step is one the fused step takes
     integ.fused = False
     ref = integ.run(s.poses, s.s_mm, s.robot.home, s.qv_seeds, s.robot_seeds)
     np.testing.assert_allclose(res.q, ref.q, rtol=0.0, atol=1e-12)
@@ -188,10 +189,8 @@ def test_fused_step_equals_the_composed_step_over_the_demo(tmp_path):
     assert ref.steps == res.steps
     assert [r.iterations for r in res.records] == [r.iterations for r in ref.records]
     moved = 0
-    for q, P, ev, null, memo in calls[::3]:
-        integ._memo = memo
-        a, _, act_a = integ._fused_step(q, P, ev, null)
-        integ._memo = memo
+    for q, P, _, ev, null, _ in calls[::3]:
+        a, _, act_a = integ.fused_step(q, P, ev, null)
         b, _, act_b = integ.composed_step(q, P, False, ev, null)
         np.testing.assert_array_equal(a, b)
         assert (act_a is None) == (act_b is None) and (act_a is None or act_a.name == act_b.name)

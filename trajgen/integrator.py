@@ -183,7 +183,7 @@ class NullSpaceIntegrator:
         self.reference_yield = 1.0  # criticality at which the objectives take over from the corridor
         self._memo: tuple[np.ndarray, list[ObjectiveValue]] | None = None  # (q, values) of the last measure
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
-        # the fused step (:meth:`_fused_step`) for the common case: the same operations as
+        # the fused step (:meth:`fused_step`) for the common case: the same operations as
         # :meth:`composed_step` in the same order, so the same bits, with less Python around them
         self.fused = True
         self._max_step_a = np.asarray(self._max_step_l, dtype=float)
@@ -202,11 +202,11 @@ class NullSpaceIntegrator:
         """One redundancy-resolution step at q towards the target P. Returns (q_next, eval, active).
 
         :meth:`composed_step` is the reference; with :attr:`fused` (the default) a step that
-        tracks every task row and follows no corridor is taken by :meth:`_fused_step`, which
+        tracks every task row and follows no corridor is taken by :meth:`fused_step`, which
         gives the same configuration to the bit, faster.
         """
         if self.fused and not relaxed and q_ref is None:
-            return self._fused_step(q, P, ev, null)
+            return self.fused_step(q, P, ev, null)
         return self.composed_step(q, P, relaxed, ev, null, q_ref)
 
     def composed_step(
@@ -270,7 +270,7 @@ class NullSpaceIntegrator:
         self.steps += 1
         return q + dq, ev, active
 
-    def _fused_step(
+    def fused_step(
         self, q: np.ndarray, P: pin.SE3, ev: TaskEvaluation | None, null: bool
     ) -> tuple[np.ndarray, TaskEvaluation, ObjectiveValue | None]:
         """:meth:`composed_step` with every task row tracked and no corridor, in one function.
