@@ -178,12 +178,22 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         best = res if _fewer_failures(res, loc) else loc
         return PlanOutcome(best, c, "none", "solver", timings)
 
-    # auto: the local stage's starts (stopping at their first failure), a stronger null-space
-    # gain on the whole path, then the corridor
-    done = local_first()
-    if done is not None:
-        return done
+    # auto: the local stage's starts (stopping at their first failure), then the corridor and its
+    # following, then a stronger null-space gain on the whole path (slower: each gain runs the
+    # local starts along the whole path; the suite's median job spent twice as long there as in
+    # the search and the following together)
+    quick = local(finish_failed=False)
+    if quick is not None:
+        return PlanOutcome(quick, None, "local", "", timings)
     c = corridor()
+    res = None
+    if c.found:
+        res = follow(c)
+        if res.converged:
+            return PlanOutcome(res, c, "corridor", "", timings)
+    strong = stronger()
+    if strong is not None:
+        return PlanOutcome(strong, c, "recovered", "", timings)
     if not c.found:
         # the search is sampled: before calling the job infeasible, the local stage gets its
         # automatic recovery (its whole-path run carries the metrics along the path)
@@ -191,9 +201,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         if rec.converged:
             return PlanOutcome(rec, c, "recovered", "", timings)
         return PlanOutcome(rec, c, "none", "infeasible", timings)
-    res = follow(c)
-    if res.converged:
-        return PlanOutcome(res, c, "corridor", "", timings)
+    assert res is not None
     return PlanOutcome(res, c, "none", "solver", timings)
 
 
