@@ -2,6 +2,11 @@
 
 Exit codes (DESIGN.md §4.4): 0 ok · 1 internal error · 2 bad input or usage ·
 3 not converged (report written).
+
+The command modules import only click and trajgen's light modules at the top; what a command
+runs (the job, the verifier, the batch runner, the CAD tools, with numpy, pinocchio, toppra,
+trimesh, matplotlib) is imported inside the command, so ``trajgen --help`` and every command's
+start-up pay only for what that command uses (tests/test_cli_startup.py).
 """
 
 from __future__ import annotations
@@ -13,7 +18,12 @@ import click
 
 from .. import __version__
 from ..errors import InputError
+from .batch_cmd import batch
+from .cell_cmd import cell
+from .path_cmds import grade, path
+from .report_cmd import report
 from .run_cmd import run
+from .verify_cmd import verify
 
 
 class _Group(click.Group):
@@ -45,33 +55,8 @@ def cli(verbose: int) -> None:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
 
-cli.add_command(run)
-
-
-def _register_optional() -> None:
-    """Commands contributed by other modules (path tools, batch, verify, report)."""
-    import importlib
-
-    for mod, names in (
-        ("path_cmds", ("path", "grade")),
-        ("verify_cmd", ("verify",)),
-        ("batch_cmd", ("batch",)),
-        ("report_cmd", ("report",)),
-        ("cell_cmd", ("cell",)),
-    ):
-        try:
-            m = importlib.import_module(f"{__name__}.{mod}")
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.endswith(mod):
-                continue
-            raise
-        for name in names:
-            cmd = getattr(m, name, None)
-            if cmd is not None:
-                cli.add_command(cmd)
-
-
-_register_optional()
+for _cmd in (run, path, grade, verify, batch, report, cell):
+    cli.add_command(_cmd)
 
 
 def main() -> None:

@@ -13,9 +13,6 @@ from pathlib import Path
 
 import click
 
-from ..batch import FolderLockedError, ManifestError, read_manifest, run_batch
-from ..batch.dask_executor import ClusterError  # no Dask import: that happens only with --executor dask
-from ..jobfolder import check_output
 from .progress import TerminalBar
 
 
@@ -91,6 +88,12 @@ def batch(manifest: Path, out: Path, jobs: int | None, force: bool, retry_failed
     unreachable. With --executor dask --scheduler tcp://host:port the jobs run on a Dask cluster
     (--out on a filesystem the workers share; see docs/batch.md).
     """
+    # numpy and the batch runner: start-up time of the other commands (no Dask import here either:
+    # that happens only with --executor dask)
+    from ..batch import FolderLockedError, ManifestError, read_manifest, run_batch
+    from ..batch.dask_executor import ClusterError
+    from ..jobfolder import check_output
+
     err = sys.stderr
     check_output(out, "folder", [manifest])  # before any work (exit 2)
     if executor == "local" and scheduler is not None:

@@ -2,27 +2,32 @@
 
 They only parse, call :mod:`trajgen.cad` and write; an :class:`InputError` propagates to the
 main group, which maps it to exit code 2. Lengths in mm, angles in degrees.
+
+:mod:`trajgen.cad` (trimesh, scipy) is imported inside the commands, so that the other
+commands do not pay for it at start-up; the choices of ``--region`` and ``--up``/``--forward``
+are therefore written here, and tests/test_cli_startup.py checks them against ``cad.raster.REGIONS``
+and ``cad.meshio.AXES``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import trimesh
 
-from ..cad.grading import GradingBasis, grade_mesh, grade_path, grading_basis
-from ..cad.meshio import AXES, load_shoe_mesh, transform_header
-from ..cad.quality import gate_derived, to_input_frame
-from ..cad.raster import REGIONS, raster_path
-from ..cad.roughing import roughing_path
 from ..errors import InputError
-from ..fileio import atomic_write_bytes, sha256_file
-from ..jobfolder import check_output
-from ..pathfile import PathData, read_path, write_path
+
+if TYPE_CHECKING:
+    import trimesh
+
+    from ..pathfile import PathData
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf")
-_AXIS = click.Choice(sorted(AXES))
+#: the regions of ``trajgen.cad.raster.REGIONS`` and the axis names of ``trajgen.cad.meshio.AXES``
+REGIONS = ("toe", "vamp", "quarter", "forepart", "upper")
+AXIS_NAMES = ("-x", "-y", "-z", "x", "y", "z")
+_AXIS = click.Choice(AXIS_NAMES)
 
 
 def _frame_options(f):
@@ -58,6 +63,8 @@ def _mesh_options(f):
 
 
 def _load(mesh: Path, units: str, up: str | None, forward: str | None) -> tuple[trimesh.Trimesh, dict]:
+    from ..cad.meshio import load_shoe_mesh  # trimesh: start-up time of the other commands
+
     m, info = load_shoe_mesh(mesh, units=units, up=up, forward=forward)
     return m, info
 
@@ -66,6 +73,14 @@ def _write_derived(
     p: PathData, m: trimesh.Trimesh, info: dict, kind: str, mesh: Path, out: Path, frame: str, mesh_out: Path | None
 ) -> PathData:
     """Gate the derived path (exit 2 when out of bounds), then write it (and the aligned mesh)."""
+    # trimesh, scipy: start-up time of the other commands
+    import trimesh
+
+    from ..cad.meshio import transform_header
+    from ..cad.quality import gate_derived, to_input_frame
+    from ..fileio import atomic_write_bytes, sha256_file
+    from ..pathfile import write_path
+
     hdr = transform_header(info)
     hdr["source_mesh_sha256"] = sha256_file(mesh)
     hdr.update(gate_derived(p, m, kind, str(mesh)))
@@ -120,6 +135,9 @@ def roughing_cmd(
     frame: str = "last",
 ) -> None:
     """Closed roughing loop at --margin-mm above the sole's feather edge of MESH."""
+    from ..cad.roughing import roughing_path  # trimesh, scipy: start-up time of the other commands
+    from ..jobfolder import check_output  # numpy: start-up time of the other commands
+
     check_output(out, "file", [mesh])
     if mesh_out is not None:
         check_output(mesh_out, "file", [mesh])
@@ -178,6 +196,9 @@ def raster_cmd(
     frame: str = "last",
 ) -> None:
     """Zig-zag raster over a region of the upper of MESH (polishing, cream, spray)."""
+    from ..cad.raster import raster_path  # trimesh, scipy: start-up time of the other commands
+    from ..jobfolder import check_output  # numpy: start-up time of the other commands
+
     check_output(out, "file", [mesh])
     if mesh_out is not None:
         check_output(mesh_out, "file", [mesh])
@@ -213,6 +234,15 @@ def grade(
     forward: str | None,
 ) -> None:
     """Grade a path file (CSV) or a last mesh (STL, OBJ, PLY) from --from-size to --to-size."""
+    # trimesh, scipy, numpy: start-up time of the other commands
+    import trimesh
+
+    from ..cad.grading import GradingBasis, grade_mesh, grade_path, grading_basis
+    from ..cad.meshio import load_shoe_mesh
+    from ..fileio import atomic_write_bytes
+    from ..jobfolder import check_output
+    from ..pathfile import read_path, write_path
+
     check_output(out, "file", [source, last])
     if not source.is_file():
         raise InputError("file not found", source)

@@ -21,6 +21,7 @@ def report(jobdir: Path, index_only: bool) -> None:
     and write JOBDIR/index.html. Exit 0 ok, 2 when JOBDIR is no job or batch folder or a
     file in it is malformed.
     """
+    # numpy and the report package (matplotlib when drawing): start-up time of the other commands
     from ..report import write_batch_index, write_html_report
     from ..report.index import find_jobs
 

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import click
 
-from ..job import JobRequest, run_job
-from ..jobfolder import check_output
 from .progress import TerminalBar, WaypointProgress
 
 
@@ -42,6 +40,9 @@ def run(
 
     Exit 0 ok, 2 bad input, 3 not converged (report.json says why; no program written).
     """
+    from ..job import JobRequest, run_job  # heavy (pinocchio, toppra, fcl): start-up time of the other commands
+    from ..jobfolder import check_output  # numpy: start-up time of the other commands
+
     check_output(out, "job", [cell, path])  # before any work (exit 2)
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,

@@ -9,10 +9,12 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from ..verify import VerifyResult, verify_job
+if TYPE_CHECKING:
+    from ..verify import VerifyResult
 
 
 def format_table(rows: list[list[str]]) -> str:
@@ -53,6 +55,8 @@ def verify(job_dir: Path, as_json: bool, clearance_budget: float) -> None:
 
     Exit 0 clean, 3 violations (each named), 2 not a job folder.
     """
+    from ..verify import verify_job  # heavy (pinocchio, scipy, fcl): start-up time of the other commands
+
     res = verify_job(job_dir, clearance_budget_s=clearance_budget)
     if as_json:
         click.echo(json.dumps(res.as_dict(), indent=2))
