@@ -17,15 +17,10 @@ import numpy as np
 import pytest
 
 from trajgen.build import build_setup
+from trajgen.feasibility import compute_feasibility, sampled_waypoints, worst_waypoint
 from trajgen.job import JobRequest, run_job
 from trajgen.report import write_html_report
-from trajgen.report.feasibility import (
-    FEASIBILITY_COLUMNS,
-    FEASIBILITY_FILE,
-    FeasibilityMap,
-    compute_feasibility,
-    sampled_waypoints,
-)
+from trajgen.report.feasibility import FEASIBILITY_COLUMNS, FEASIBILITY_FILE, FeasibilityMap
 from trajgen.report.html import read_table
 from trajgen.report.view3d import VIEW_FILES, render_cell_views
 
@@ -50,7 +45,7 @@ def _job(cell, path, out, all_starts: bool = True):
     seeds = setup.robot_seeds if all_starts else None
     result = setup.integrator.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, seeds)
     fmap = compute_feasibility(setup, result, out, values=VALUES)
-    views = render_cell_views(setup, result, out)
+    views = render_cell_views(setup, result, out, worst_waypoint(result))
     write_html_report(out)
     return {"out": out, "status": res.status, "report": res.report, "setup": setup, "result": result,
             "map": fmap, "views": views}
@@ -237,5 +232,6 @@ def test_point_tool_has_no_map_and_an_old_one_is_removed(ok_job, path, tmp_path)
 def test_views_are_deterministic(ok_job):
     job = ok_job
     before = [p.read_bytes() for p in job["views"]]
-    after = [p.read_bytes() for p in render_cell_views(job["setup"], job["result"], job["out"])]
+    again = render_cell_views(job["setup"], job["result"], job["out"], worst_waypoint(job["result"]))
+    after = [p.read_bytes() for p in again]
     assert before == after

@@ -56,6 +56,8 @@ class JobRequest:
     on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
     name: str | None = None  # the job's name in report.html (default: the name of ``out``)
     check_path: bool = True  # trajgen.pathcheck before the run (off only for synthetic test paths)
+    # the report's feasibility map and 3-D views: auto (only for a job that did not converge) | always | never
+    feasibility_map: str = "auto"
 
 
 @dataclass
@@ -148,20 +150,34 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     report["global_search"] = outcome.summary()
     clear_program_files(out)
     metrics_text = metrics_csv(setup, result)
-    if req.report_html:
-        # the report's feasibility map and 3-D views need the model: computed here, drawn later
-        from .report.feasibility import compute_feasibility
+    played = mapped = False  # playback.json holds the program's; the map and views are written
+
+    def diagnostics(failed: bool) -> None:
+        """The report's feasibility map and 3-D views (``req.feasibility_map``) and the playback of the
+        waypoints reached: they need the model, so they are computed here and drawn by trajgen.report."""
+        nonlocal mapped
+        if not req.report_html:
+            return
+        # the map and the views need matplotlib, trimesh, the integrator: imported for them only
+        from .feasibility import compute_feasibility, worst_waypoint
         from .report.playback import write_playback
         from .report.view3d import render_cell_views
 
         t_f = time.perf_counter()
-        compute_feasibility(setup, result, out)
-        render_cell_views(setup, result, out)
-        write_playback(setup, result, out)  # the waypoints reached; replaced by the program's when ok
-        timings["feasibility"] = time.perf_counter() - t_f
+        if not mapped and (req.feasibility_map == "always" or (failed and req.feasibility_map == "auto")):
+            compute_feasibility(setup, result, out)
+            render_cell_views(setup, result, out, worst_waypoint(result))
+            mapped = True
+        if failed and not played:
+            write_playback(setup, result, out)  # the waypoints reached (an ok job's is the program's)
+        timings["feasibility"] = timings.get("feasibility", 0.0) + time.perf_counter() - t_f
+
+    if req.feasibility_map == "always":
+        diagnostics(failed=False)
 
     def not_converged(failures: list[dict]) -> JobResult:
         """Report the failures, keep the diagnostics, leave no program."""
+        diagnostics(failed=True)
         report["status"] = "not_converged"
         report["failures"] = annotate_failures(setup.path, failures)
         atomic_write_text(out / "metrics.csv", metrics_text)
@@ -202,9 +218,10 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     }
     written = write_programs(traj, out, formats, "program", options)
     if req.report_html:
-        from .report.playback import write_playback
+        from .report.playback import write_playback  # pinocchio, trimesh: only with a report
 
         write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
+        played = True
     atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
     atomic_write_text(out / "metrics.csv", metrics_text)
     m = report["metrics"]

@@ -32,9 +32,13 @@ from .progress import TerminalBar, WaypointProgress
     "--global-search", "global_search", type=click.Choice(["auto", "always", "off"]), default=None,
     help="Override optimize.global_search (the corridor search: docs/optimisation.md).",
 )
+@click.option(
+    "--map", "feasibility_map", type=click.Choice(["auto", "always", "never"]), default="auto", show_default=True,
+    help="The report's feasibility map and 3-D views: auto = only for a job that did not converge.",
+)
 def run(
     cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json, objectives, strategy,
-    global_search,
+    global_search, feasibility_map,
 ) -> None:
     """Generate the joint program for one CAD path on one cell.
 
@@ -47,7 +51,7 @@ def run(
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
-        global_search=global_search,
+        global_search=global_search, feasibility_map=feasibility_map,
     )
     bar = TerminalBar(sys.stderr, min_interval_s=0.1)
     if bar.tty:  # a progress bar on a terminal only: cron and Make logs stay clean

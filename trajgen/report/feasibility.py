@@ -1,35 +1,15 @@
-"""Feasibility map of a job: the best margin along the path for each value of the tool's main free parameter.
+"""feasibility.csv, the job's feasibility map: its format, its reader and the heat map of the report.
 
-For the tool's first virtual joint (φ of a torus or cylinder, θ of an axisymmetric tool;
-a point tool has none and gets no map) the map answers: *had the optimiser held this joint
-at value v at waypoint i, how much margin would the rest of the configuration have had?*
+The map is computed by :mod:`trajgen.feasibility` while the job runs (it needs the robot model and
+the job's integrator; by default only for a job that did not converge, see ``trajgen run --map``)
+and answers, for the tool's first virtual joint (φ of a torus or cylinder, θ of an axisymmetric
+tool; a point tool has none and gets no map): *had the optimiser held this joint at value v at
+waypoint i, how much margin would the rest of the configuration have had?* The margin is
+m = 1 − max_o c_o over every monitor o of the job (c = criticality: 0 outside the objective's
+influence zone, 1 at its threshold), clipped to [−1, 1]; m ≥ 0 is feasible, m = −1 with
+``tracked`` = 0 where the task itself could not be met.
 
-For every sampled waypoint i (at most ~40 on a stride, plus the first, worst and last
-waypoint of every failure stretch, and every failing waypoint while they are few) and each of
-``values`` equally spaced values v_k over the joint's range:
-
-1. lock the joint at v_k and solve the remaining joints (robot joints and the other virtual
-   joints) by the job's own damped weighted closed loop (DESIGN.md §3)::
-
-       Δq = J̄ e + N H⁻¹(−∇p) α,     J̄ = H⁻¹ Jᵀ (J H⁻¹ Jᵀ + λ² I)⁻¹
-
-   The lock is a virtual inertia of 10⁹ on that joint in H: its column of H⁻¹ Jᵀ vanishes
-   (relative weight 10⁻⁹/H_v) so the joint stays put, and the null-space term keeps acting on the
-   job's objectives, so the solution is pushed towards the best margin reachable locally.
-   Warm start: the job's configuration at waypoint i for the value nearest to the job's own,
-   then continuation outwards (each value starts from its neighbour's solution). The
-   iterations are bounded (``iterations`` closed-loop corrections, then ``polish`` null-space
-   steps at the fixed target and a final correction).
-2. record the margin m = 1 − max_o c_o over every monitor o of the job (joint limits,
-   clearance, singularity; c = criticality: 0 outside the objective's influence zone, 1 at its
-   threshold), clipped to [−1, 1]; m ≥ 0 is feasible. Where the task itself cannot be met
-   (position error > ``tolerance.position_mm`` or orientation error > ``tolerance.orientation_deg``
-   after the budget) m = −1 and ``tracked`` = 0.
-
-This is a *local* estimate (one continuation from the job's own configuration): a value
-marked infeasible might be reachable from another posture, a value marked feasible is.
-
-Output ``feasibility.csv`` (comment lines first)::
+Format (comment lines first)::
 
     # trajgen-feasibility 1
     # joint: phi
@@ -38,160 +18,23 @@ Output ``feasibility.csv`` (comment lines first)::
 
 ``value`` is in rad (m for a prismatic joint), ``limiting`` names the most critical monitor and
 its culprit (``clearance/link6|wheel_hood_top``, ``joint_limits/W2``) or ``task`` when untracked.
-Rows are ordered by waypoint, then value; the same job gives the same bytes.
+Rows are ordered by waypoint, then value.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
-from ..fileio import atomic_write_text
-from ..integrator import IntegrationResult, NullSpaceIntegrator
+from ..errors import InputError
+from .figures import figure_data_uri, layout, new_figure
+from .tables import read_table
 
 FEASIBILITY_FILE = "feasibility.csv"
 FEASIBILITY_COLUMNS = ("index", "s_mm", "value", "margin", "tracked", "limiting")
-#: virtual inertia that locks the mapped joint (relative to the mechanism's, ~1e-3)
-_LOCK_INERTIA = 1e9
-MAX_WAYPOINTS = 40
 #: how the virtual joints are written in the report
 SYMBOLS = {"phi": "φ", "theta": "θ", "gamma": "γ"}
-#: null-space polish only where the margin 1 − c is near the edge of feasibility (c in this band)
-POLISH_BAND = (0.5, 1.5)
-
-
-def sampled_waypoints(m: int, failures: list[dict], waypoint_stride: int | None = None,
-                      max_waypoints: int = MAX_WAYPOINTS) -> list[int]:
-    """Waypoint indices of the map: a stride (at most ``max_waypoints``), the last waypoint, and the
-    failing ones (first, worst and last of each failure stretch; all failing waypoints while their
-    number stays within ``max_waypoints``)."""
-    if m <= 0:
-        return []
-    stride = waypoint_stride or max(1, math.ceil(m / max_waypoints))
-    idx = set(range(0, m, stride)) | {m - 1}
-    failing: set[int] = set()
-    for f in failures:
-        a = f.get("waypoint")
-        if not isinstance(a, int):
-            continue
-        b = f.get("last_waypoint", a)
-        w = f.get("worst_waypoint", a)
-        idx.update(k for k in (a, b, w) if isinstance(k, int) and 0 <= k < m)
-        if isinstance(b, int):
-            failing.update(range(max(0, a), min(m - 1, b) + 1))
-    if len(failing) <= max_waypoints:
-        idx |= failing
-    else:
-        fs = sorted(failing)
-        step = math.ceil(len(fs) / max_waypoints)
-        idx.update(fs[::step])
-    return sorted(idx)
-
-
-def compute_feasibility(
-    setup,
-    result: IntegrationResult,
-    out_dir: Path,
-    waypoint_stride: int | None = None,
-    values: int = 13,
-    iterations: int = 40,
-    polish: int = 6,
-) -> Path | None:
-    """Write ``out_dir/feasibility.csv`` (atomically) and return its path; None for a tool without
-    virtual joints (nothing is written).
-
-    ``setup`` is the job's :class:`trajgen.build.Setup`, ``result`` its integration result;
-    see the module docstring for the method, the columns and the units.
-    """
-    tool = setup.tool
-    out = Path(out_dir) / FEASIBILITY_FILE
-    if tool.n == 0 or len(result.q) == 0:
-        out.unlink(missing_ok=True)  # no map: never leave an earlier run's behind
-        return None
-    base: NullSpaceIntegrator = setup.integrator
-    st = base.settings
-    n = base.n
-    j = n  # the mapped joint: the first virtual joint
-    hv = base.Hv.copy()
-    hv[0] = _LOCK_INERTIA
-    # the closed loop alone (cheap steps) and with the job's objectives (the polish)
-    solve = NullSpaceIntegrator(base.task, [], base.monitors, hv, st)
-    locked = NullSpaceIntegrator(base.task, base.objectives, base.monitors, hv, st)
-    solve.on_target = locked.on_target = base.on_target
-    lo, hi = float(tool.lower[0]), float(tool.upper[0])
-    grid = np.linspace(lo, hi, max(2, int(values)))
-    prismatic = bool(tool.prismatic[0])
-    unit = "m" if prismatic else "rad"
-    lines = [
-        "# trajgen-feasibility 1",
-        f"# joint: {tool.joint_names[0]}",
-        f"# unit: {unit}",
-        ",".join(FEASIBILITY_COLUMNS),
-    ]
-    for i in sampled_waypoints(len(result.q), result.failures, waypoint_stride):
-        P = setup.poses[i]
-        q_job = np.asarray(result.q[i], dtype=float)
-        start = int(np.argmin(np.abs(grid - q_job[j])))
-        rows: dict[int, tuple[float, int, str]] = {}
-        # continuation outwards from the value nearest the job's own: up, then down from there
-        sol_start = q_job
-        for order in (range(start, len(grid)), range(start - 1, -1, -1)):
-            q = sol_start.copy()
-            for k in order:
-                q[j] = grid[k]
-                q, margin, tracked, limiting = _solve_locked(solve, locked, q, P, j, grid[k], iterations, polish)
-                rows[k] = (margin, tracked, limiting)
-                if k == start and tracked:
-                    sol_start = q.copy()
-                if not tracked:
-                    q = q_job.copy()  # lost the task: restart the continuation from the job's pose
-        s = float(setup.s_mm[i])
-        for k in range(len(grid)):
-            margin, tracked, limiting = rows[k]
-            lines.append(f"{i},{s:.3f},{grid[k]:.6f},{margin:.4f},{tracked},{limiting}")
-    atomic_write_text(out, "\n".join(lines) + "\n")
-    return out
-
-
-def _solve_locked(
-    solve: NullSpaceIntegrator, integ: NullSpaceIntegrator, q: np.ndarray, P, j: int, value: float,
-    iterations: int, polish: int,
-) -> tuple[np.ndarray, float, int, str]:
-    """Closed loop with joint j held at ``value``; returns (q, margin, tracked, limiting).
-
-    ``solve`` carries no objectives (the task alone, cheap steps), ``integ`` the job's objectives.
-    """
-    st = integ.settings
-    q, ev, _, _ = solve.converge(q, P, iterations)
-    q[j] = value
-    ev = integ.task.evaluate(q, P)
-    tracked = ev.position_error <= st.tol_position and ev.orientation_error <= st.tol_orientation
-    if not tracked:
-        return q, -1.0, 0, "task"
-    margins = integ.measure(q, ev)
-    worst = max(margins.values(), key=lambda v: v.criticality)
-    if polish > 0 and POLISH_BAND[0] < worst.criticality < POLISH_BAND[1]:
-        # a few null-space steps at the fixed target (the objectives push the margin up),
-        # then the task error is closed again; the better of the two is kept
-        q2 = q.copy()
-        for _ in range(polish):
-            q2, _, _ = integ.step(q2, P)
-        q2, ev2, _, _ = solve.converge(q2, P, iterations)
-        q2[j] = value
-        ev2 = integ.task.evaluate(q2, P)
-        if ev2.position_error <= st.tol_position and ev2.orientation_error <= st.tol_orientation:
-            m2 = integ.measure(q2, ev2)
-            w2 = max(m2.values(), key=lambda v: v.criticality)
-            if w2.criticality < worst.criticality:
-                q, worst = q2, w2
-    margin = min(1.0, max(-1.0, 1.0 - float(worst.criticality)))
-    limiting = worst.name + (f"/{worst.where}" if worst.where else "") if worst.criticality > 0 else ""
-    return q, margin, 1, limiting.replace(",", ";")
-
-
-# --------------------------------------------------------------------------- reading and the heat map
 
 
 class FeasibilityMap:
@@ -203,9 +46,6 @@ class FeasibilityMap:
     """
 
     def __init__(self, file: Path) -> None:
-        from ..errors import InputError
-        from .html import read_table
-
         file = Path(file)
         joint, unit = "", "rad"
         with open(file, encoding="utf-8") as fh:
@@ -251,16 +91,15 @@ class FeasibilityMap:
 
 def feasibility_figure(fmap: FeasibilityMap, s_path: np.ndarray | None, v_path: np.ndarray | None,
                        failures: list[dict], s_of, scale: float, unit: str) -> str:
-    """The heat map as a PNG data URI (see html.py for the page conventions).
+    """The heat map as a PNG data URI (see figures.py for the conventions).
 
     x = s (mm), y = the free parameter (``scale`` × file unit: deg or mm), colour = margin on a
     diverging map centred on 0 (red: infeasible, blue: feasible, grey: task not met), the zero
     contour (the edge of feasibility), the optimiser's path (black) and the failure stretches
     (red bars above the map). ``s_of(waypoint)`` maps a waypoint number to s (mm) or None.
     """
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import TwoSlopeNorm  # heavy optional dependency: start-up time
 
-    from .html import _layout, figure_data_uri, new_figure
 
     fig = new_figure(9.5, 4.4)
     ax = fig.subplots()
@@ -274,7 +113,7 @@ def feasibility_figure(fmap: FeasibilityMap, s_path: np.ndarray | None, v_path: 
         return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
     z = np.ma.masked_where(~fmap.tracked, fmap.margin)
-    import matplotlib
+    import matplotlib  # heavy optional dependency: start-up time
 
     cmap = matplotlib.colormaps["RdBu"].with_extremes(bad="#8a8a8a")
     mesh = ax.pcolormesh(edges(s), edges(y), z.T, cmap=cmap, norm=TwoSlopeNorm(0.0, -1.0, 1.0),
@@ -311,5 +150,5 @@ def feasibility_figure(fmap: FeasibilityMap, s_path: np.ndarray | None, v_path: 
     ax.set_xlabel("s along the path (mm)")
     ax.set_ylabel(f"{SYMBOLS.get(fmap.joint, fmap.joint)} ({unit})")
     ax.legend(loc="lower right", fontsize=8, framealpha=0.85)
-    _layout(fig, right=1.1, top=0.3)
+    layout(fig, right=1.1, top=0.3)
     return figure_data_uri(fig)

@@ -26,21 +26,20 @@ Quantities and units:
 from __future__ import annotations
 
 import base64
-import csv
 import html
-import io
 import json
 import math
-import threading
 from collections.abc import Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..fileio import atomic_write_text
+from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
+from .figures import figure_data_uri, layout, mpl_style, new_figure
+from .tables import Table, read_table
 
 #: Columns metrics.csv must have (outputs.metrics_csv); virtual joints follow ``iterations``.
 METRICS_COLUMNS = (
@@ -55,7 +54,6 @@ PHASES = ("approach", "process", "retract")
 STATUS_COLOURS = {
     "ok": "#2e7d32", "not_converged": "#e67e00", "error": "#c62828", "unreadable": "#6d4c41",
 }
-_FIG_DPI = 100
 
 CSS = """
 body{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;margin:1.5em auto;max-width:1000px;color:#222;
@@ -72,78 +70,6 @@ code{background:#f4f4f4;padding:0 .2em}
 
 
 # --------------------------------------------------------------------------- reading
-
-
-@dataclass
-class Table:
-    """A CSV table: header, text cells by column, and the file line of each row."""
-
-    file: Path
-    header: list[str]
-    rows: list[list[str]]
-    lines: list[int]
-    _cache: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def has(self, name: str) -> bool:
-        return name in self.header
-
-    def text(self, name: str) -> list[str]:
-        k = self._col(name)
-        return [r[k] for r in self.rows]
-
-    def num(self, name: str) -> np.ndarray:
-        """Column as floats; empty cells are NaN. A cell that is not a number is an InputError."""
-        if name not in self._cache:
-            k = self._col(name)
-            out = np.empty(len(self.rows))
-            for i, r in enumerate(self.rows):
-                c = r[k]
-                try:
-                    out[i] = float(c) if c != "" else math.nan
-                except ValueError:
-                    raise InputError(
-                        f"column '{name}': expected a number, got {c!r}", self.file, line=self.lines[i]
-                    ) from None
-            self._cache[name] = out
-        return self._cache[name]
-
-    def _col(self, name: str) -> int:
-        try:
-            return self.header.index(name)
-        except ValueError:
-            raise InputError(
-                f"missing column '{name}' (header: {','.join(self.header)})", self.file, line=1
-            ) from None
-
-
-def read_table(file: Path) -> Table:
-    """Read a comma-separated table whose comment lines start with ``#``."""
-    header: list[str] | None = None
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    try:
-        fh = open(file, encoding="utf-8", newline="")
-    except OSError as exc:
-        raise InputError(f"cannot read the file ({exc.strerror})", file) from None
-    with fh:
-        for no, raw in enumerate(csv.reader(ln for ln in fh), start=1):
-            if not raw or (len(raw) == 1 and not raw[0].strip()) or raw[0].startswith("#"):
-                continue
-            cells = [c.strip() for c in raw]
-            if header is None:
-                header = cells
-                continue
-            if len(cells) != len(header):
-                raise InputError(f"expected {len(header)} columns ({','.join(header)}), got {len(cells)}",
-                                 file, line=no)
-            rows.append(cells)
-            lines.append(no)
-    if header is None:
-        raise InputError("expected a header line, found none", file, line=1)
-    return Table(Path(file), header, rows, lines)
 
 
 def read_report(job_dir: Path) -> dict:
@@ -231,64 +157,6 @@ def load_job(job_dir: Path) -> Job:
 # --------------------------------------------------------------------------- figures
 
 
-#: matplotlib's rcParams are global: figures of two threads must not be drawn at the same time.
-_MPL_LOCK = threading.RLock()
-
-
-@contextmanager
-def mpl_style():
-    """Fixed matplotlib settings for the duration of a build, one build at a time."""
-    import matplotlib
-
-    with _MPL_LOCK, matplotlib.rc_context(_rc()):
-        yield
-
-
-def _rc() -> dict:
-    """Fixed matplotlib settings (independent of the user's matplotlibrc)."""
-    import matplotlib
-
-    rc = {k: v for k, v in matplotlib.rcParamsDefault.items() if k != "backend"}
-    rc.update({
-        "svg.hashsalt": "trajgen",
-        "figure.dpi": _FIG_DPI,
-        "savefig.dpi": _FIG_DPI,
-        "font.size": 9,
-        "axes.grid": True,
-        "grid.alpha": 0.35,
-        "axes.titlesize": 10,
-        "legend.fontsize": 8,
-        "path.simplify": True,
-        "agg.path.chunksize": 10000,
-    })
-    return rc
-
-
-def new_figure(width: float = 9.5, height: float = 3.2):
-    """A matplotlib Figure not registered with pyplot (no global state, Agg canvas)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), dpi=_FIG_DPI)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _layout(fig, left: float = 0.85, right: float = 0.2, bottom: float = 0.5, top: float = 0.35,
-            gap: float = 0.45) -> None:
-    """Fixed margins in inches (cheaper than tight_layout, and the same for every job)."""
-    w, h = fig.get_size_inches()
-    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
-                        hspace=gap / (h / max(1, len(fig.axes))), wspace=0.12)
-
-
-def figure_data_uri(fig) -> str:
-    """PNG of ``fig`` as a ``data:`` URI; no metadata (no software/version/time), so deterministic."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_FIG_DPI, metadata={"Software": None})
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
-
-
 def _spans(mask: np.ndarray) -> list[tuple[int, int]]:
     """Index ranges [a, b] (inclusive) where ``mask`` is true."""
     out = []
@@ -370,7 +238,7 @@ class _PathPlots:
             _plain_log_labels(ax)
         ax2.set_xlabel("s along the path (mm)")
         ax2.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def joint_margin(self) -> str:
@@ -388,7 +256,7 @@ class _PathPlots:
         ax.set_ylabel("min joint margin (deg)")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best", ncol=min(4, max(1, len(order))))
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def clearance(self) -> str | None:
@@ -408,7 +276,7 @@ class _PathPlots:
         ax.set_ylabel("clearance (mm)")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def manipulability(self) -> str | None:
@@ -428,7 +296,7 @@ class _PathPlots:
         ax.set_ylabel("manipulability")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def virtual_joints(self) -> str | None:
@@ -443,7 +311,7 @@ class _PathPlots:
             ax.plot(self.s, self.m.num(name) * scale, ".-", lw=1, ms=3, color="#37474f")
             ax.set_ylabel(f"{name} ({unit})")
         axes[-1].set_xlabel("s along the path (mm)")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def contact_speed(self) -> str | None:
@@ -464,7 +332,7 @@ class _PathPlots:
         ax.set_ylim(bottom=0)
         ax.set_ylabel("contact speed Δs/Δt (mm/s)")
         ax.set_xlabel("s along the path (mm)")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
 
@@ -521,7 +389,7 @@ def _velocity_figure(prog: Program, vmax: np.ndarray | None) -> str | None:
     axes[0].set_ylabel("|joint velocity| / limit (%)" if vmax is not None else "joint velocity (deg/s)")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 10), frameon=False)
-    _layout(fig, top=0.75)
+    layout(fig, top=0.75)
     return figure_data_uri(fig)
 
 
@@ -854,7 +722,7 @@ def render_html_report(job: Job) -> str:
         parts.append("</section>")
         parts.append(_feasibility_section(job))
         parts.append(_view3d_section(job))
-        from .playback import playback_section
+        from .playback import playback_section  # pinocchio (the job's side): start-up time
 
         parts.append(playback_section(job.dir, rep))
         if job.program is not None and len(job.program.t) >= 2:
@@ -877,13 +745,14 @@ def render_html_report(job: Job) -> str:
 
 def _feasibility_section(job: Job) -> str:
     """The feasibility map of ``feasibility.csv`` (trajgen.report.feasibility), or a note that there is none."""
-    from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
-
     head = '<section id="feasibility"><h2>Feasibility map</h2>'
     file = job.dir / FEASIBILITY_FILE
     if not file.is_file():
-        return (head + f"<p>No {FEASIBILITY_FILE} in this folder: the feasibility map was not computed "
-                "(a point tool has no free parameter, or the job stopped before integration).</p></section>")
+        why = ("it is computed for a job that did not converge (trajgen run --map always computes it for "
+               "every job)" if job.report.get("status") == "ok" else
+               "a point tool has no free parameter, the job stopped before integration, or it ran with --map never")
+        return head + f"<p>No {FEASIBILITY_FILE} in this folder: the feasibility map was not computed ({why}).</p>" \
+            "</section>"
     fmap = FeasibilityMap(file)
     if fmap.margin.size == 0:
         return head + f"<p>{FEASIBILITY_FILE} holds no samples.</p></section>"
@@ -947,12 +816,13 @@ def _map_worst(fmap, scale: float, unit: str) -> str:
 
 def _view3d_section(job: Job) -> str:
     """The 3-D views of the cell (``view3d_*.png``, trajgen.report.view3d), embedded when present."""
-    from .view3d import VIEW_FILES, view_caption
+    from .view3d import VIEW_FILES, view_caption  # pinocchio, trimesh (the job's side): start-up time
 
     files = [job.dir / f for f in VIEW_FILES if (job.dir / f).is_file()]
     head = '<section id="view3d"><h2>The cell at the worst waypoint</h2>'
     if not files:
-        return head + "<p>No 3-D views in this folder (they are drawn when the job runs).</p></section>"
+        return head + ("<p>No 3-D views in this folder: they are drawn when a job does not converge "
+                       "(trajgen run --map always draws them for every job).</p></section>")
     out = [head, f"<p>{esc(view_caption(job.dir))}</p>"]
     for k, f in enumerate(files):
         uri = "data:image/png;base64," + base64.b64encode(f.read_bytes()).decode("ascii")

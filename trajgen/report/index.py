@@ -18,7 +18,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..fileio import atomic_write_text
-from .html import CSS, STATUS_COLOURS, esc, figure_data_uri, fmt_num, mpl_style, new_figure, status_badge
+from .figures import figure_data_uri, mpl_style, new_figure
+from .html import CSS, STATUS_COLOURS, esc, fmt_num, status_badge
 
 #: (report.json metrics key, column title, digits)
 COLUMNS = (

@@ -2,7 +2,8 @@
 
 The waypoint shown is the first failure's worst waypoint when the job failed, else the waypoint
 with the smallest margin m = 1 − max_o c_o over the monitors (c = criticality, see
-trajgen.objectives.base). At that waypoint's configuration q (robot joints, rad) the scene is
+trajgen.objectives.base); the job picks it (``trajgen.feasibility.worst_waypoint``). At that
+waypoint's configuration q (robot joints, rad) the scene is
 placed (``CollisionScene.update``) and every body is drawn at its world pose from
 ``scene.body_poses``: robot links (the URDF's collision geometry: boxes, cylinders, spheres,
 capsules, cones or meshes), the held body (workpiece or tool), the fixed tools and the
@@ -40,32 +41,6 @@ _MAX_FACES = 2500
 _COLOURS = {"link": "#90a4ae", "workpiece": "#c8a165", "tool": "#e8731c", "idle_tool": "#f2b27a",
             "obstacle": "#b0b0b0"}
 _ALPHA = {"link": 1.0, "workpiece": 1.0, "tool": 1.0, "idle_tool": 0.9, "obstacle": 0.28}
-
-
-def worst_waypoint(result) -> tuple[int, str]:
-    """(waypoint, reason): the first failure's worst waypoint, else the smallest margin.
-
-    The first failure is the stretch starting earliest; among stretches starting together the kind
-    listed first in ``FAILURE_KINDS`` (unreachable before joint limits, collisions, ...).
-    """
-    if result.failures:
-        from ..integrator import FAILURE_KINDS
-
-        rank = {k: i for i, k in enumerate(FAILURE_KINDS)}
-        f = min(result.failures, key=lambda f: (f.get("waypoint", 0), rank.get(f.get("kind"), len(rank))))
-        wp = int(f.get("worst_waypoint", f.get("waypoint", 0)))
-        return wp, f"first failure: {f.get('kind', '?')} {f.get('where', '')}".strip()
-    best, wp, why = math.inf, 0, "smallest margin"
-    for r in result.records:
-        if not r.margins:
-            continue
-        v = max(r.margins.values(), key=lambda m: m.criticality)
-        margin = 1.0 - v.criticality
-        if margin < best:
-            best, wp = margin, r.index
-            why = f"smallest margin {margin:.2f} ({v.name} {v.where})".strip() if v.criticality > 0 else \
-                "every objective outside its zone; first waypoint shown"
-    return wp, why
 
 
 def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trimesh:
@@ -222,22 +197,24 @@ def _world_path(setup, q_r: np.ndarray) -> np.ndarray:
     return pts @ X.rotation.T + X.translation
 
 
-def render_cell_views(setup, result, out_dir: Path, close_mm: float = 250.0) -> list[Path]:
+def render_cell_views(setup, result, out_dir: Path, worst: tuple[int, str], close_mm: float = 250.0) -> list[Path]:
     """Draw the three views (``VIEW_FILES``) and ``view3d.json`` into ``out_dir``; return the PNG paths.
 
-    ``setup`` is the job's :class:`trajgen.build.Setup`, ``result`` its integration result.
+    ``setup`` is the job's :class:`trajgen.build.Setup`, ``result`` its integration result,
+    ``worst`` the waypoint to show and why (:func:`trajgen.feasibility.worst_waypoint`).
     Lengths are drawn in mm (world frame); see the module docstring.
     """
+    # heavy optional dependency (matplotlib): start-up time
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from .html import mpl_style
+    from .figures import mpl_style
 
     out_dir = Path(out_dir)
     if len(result.q) == 0:
         return []
-    wp, why = worst_waypoint(result)
+    wp, why = worst
     wp = min(max(wp, 0), len(result.q) - 1)
     q = np.asarray(result.q[wp], dtype=float)
     q_r = q[: setup.robot.n]
