@@ -330,3 +330,39 @@ sortBy(th); console.log(rows.map(function(r){return r.name;}).join(','));
 """)
     out = subprocess.run(["node", str(stub)], check=True, capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ["d,a,c,b", "c,a,d,b"]
+
+
+MAP_FILES = ("feasibility.csv", "view3d.json", "view3d_overview.png", "view3d_side.png", "view3d_closeup.png")
+
+
+def test_map_and_views_only_for_a_failed_job_unless_asked(jobs, tmp_path):
+    """--map auto (default): an ok job has no feasibility map or 3-D views, but every other plot;
+    a not-converged job has both. --map always adds them to the ok job and changes no other file
+    but report.html. (--map never on a failed job is not run here: a failing job costs a minute.)"""
+    ok, nc = jobs["ok"], jobs["nc"]
+    assert not any((ok / f).exists() for f in MAP_FILES)
+    assert all((nc / f).is_file() for f in MAP_FILES)
+    text = (ok / "report.html").read_text(encoding="utf-8")
+    for ident in ("fig-task-errors", "fig-joint-margin", "fig-virtual-joints", "fig-velocities", "playback"):
+        assert f'id="{ident}"' in text, ident
+    assert 'id="fig-feasibility"' not in text and 'id="fig-view3d-0"' not in text
+    assert "computed only for a job that did not converge" in text and "--map always" in text
+    # --map always: the map and the views for the ok job, every other output byte-identical
+    always = tmp_path / "ok"  # the same folder name: report.html's title is the same too
+    res = invoke(["run", CELL, jobs["path"], "--out", always, "--map", "always"])
+    assert res.exit_code == 0, res.output
+    assert all((always / f).is_file() for f in MAP_FILES)
+    extra = set(MAP_FILES) | {"report.html", "report.json"}
+    names = sorted(p.name for p in ok.iterdir())
+    assert sorted(p.name for p in always.iterdir() if p.name not in MAP_FILES) == names
+    for name in names:
+        if name not in extra:
+            assert (always / name).read_bytes() == (ok / name).read_bytes(), name
+    rep_a, rep_o = (json.loads((d / "report.json").read_text()) for d in (always, ok))
+    for r in (rep_a, rep_o):
+        for inp in r["inputs"].values():
+            if isinstance(inp, dict):
+                inp.pop("location", None)  # relative to the job folder, which lies elsewhere
+    assert rep_a == rep_o
+    text_a = (always / "report.html").read_text(encoding="utf-8")
+    assert 'id="fig-feasibility"' in text_a and 'id="fig-view3d-2"' in text_a

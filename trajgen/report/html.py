@@ -748,8 +748,8 @@ def _feasibility_section(job: Job) -> str:
     head = '<section id="feasibility"><h2>Feasibility map</h2>'
     file = job.dir / FEASIBILITY_FILE
     if not file.is_file():
-        why = ("it is computed for a job that did not converge (trajgen run --map always computes it for "
-               "every job)" if job.report.get("status") == "ok" else
+        why = ("it is computed only for a job that did not converge; trajgen run --map always computes it "
+               "for every job" if job.report.get("status") == "ok" else
                "a point tool has no free parameter, the job stopped before integration, or it ran with --map never")
         return head + f"<p>No {FEASIBILITY_FILE} in this folder: the feasibility map was not computed ({why}).</p>" \
             "</section>"
