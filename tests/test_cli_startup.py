@@ -57,3 +57,10 @@ def test_cli_choices_match_the_cad_modules():
 
     assert CLI_REGIONS == REGIONS
     assert AXIS_NAMES == tuple(sorted(AXES))
+
+
+def test_verify_report_and_batch_do_not_import_toppra_or_matplotlib_up_front():
+    # `trajgen verify` reads the job's request type (trajgen.job); toppra (which imports matplotlib)
+    # is imported only where a job retimes, matplotlib only where a figure is drawn
+    loaded = _loaded_after("import trajgen.job, trajgen.verify, trajgen.batch, trajgen.report, trajgen.report.index")
+    assert "toppra" not in loaded and "matplotlib" not in loaded, loaded

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -30,8 +31,10 @@ from .outputs import (
 )
 from .pathcheck import annotate_failures
 from .plan import plan
-from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
+
+if TYPE_CHECKING:
+    from .retime.toppra_stretch import ProcessTiming
 
 
 @dataclass
@@ -189,6 +192,9 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         return not_converged(outcome.failures)
 
     t2 = time.perf_counter()
+    # toppra (and the matplotlib it imports): start-up time of trajgen verify, which reads JobRequest here
+    from .retime.toppra_stretch import retime_process
+
     try:
         timing = retime_process(
             setup.s_mm * 1e-3,
