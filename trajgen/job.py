@@ -254,7 +254,9 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         if not check.ok:
             return not_converged(check.failures())
         atomic_write_text(out / "report.json", _dump(report))
+    t5 = time.perf_counter()
     _html(out, req)
+    timings["report"] = time.perf_counter() - t5
     timings["total"] = time.perf_counter() - t0
     return JobResult("ok", 0, out, report, timings, result.steps, _summary(report))
 
