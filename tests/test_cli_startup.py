@@ -64,3 +64,10 @@ def test_verify_report_and_batch_do_not_import_toppra_or_matplotlib_up_front():
     # is imported only where a job retimes, matplotlib only where a figure is drawn
     loaded = _loaded_after("import trajgen.job, trajgen.verify, trajgen.batch, trajgen.report, trajgen.report.index")
     assert "toppra" not in loaded and "matplotlib" not in loaded, loaded
+
+
+def test_report_package_imports_no_model_or_plotting_library():
+    # `trajgen report` reads job folders: pinocchio and trimesh only where the job computes its views
+    # and playback, matplotlib only where a figure is drawn
+    loaded = _loaded_after("import trajgen.report, trajgen.report.html, trajgen.report.index")
+    assert loaded == ["numpy"], loaded

@@ -39,7 +39,9 @@ from ..errors import InputError
 from ..fileio import atomic_write_text
 from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
 from .figures import figure_data_uri, layout, mpl_style, new_figure
+from .playback import playback_section
 from .tables import Table, read_table
+from .view3d import VIEW_FILES, view_caption
 
 #: Columns metrics.csv must have (outputs.metrics_csv); virtual joints follow ``iterations``.
 METRICS_COLUMNS = (
@@ -338,7 +340,7 @@ class _PathPlots:
 
 def _plain_log_labels(ax) -> None:
     """Log-axis labels as plain numbers (0.01), no minor labels: no mathtext, faster to draw."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # heavy optional dependency: start-up time
 
     ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
@@ -722,8 +724,6 @@ def render_html_report(job: Job) -> str:
         parts.append("</section>")
         parts.append(_feasibility_section(job))
         parts.append(_view3d_section(job))
-        from .playback import playback_section  # pinocchio (the job's side): start-up time
-
         parts.append(playback_section(job.dir, rep))
         if job.program is not None and len(job.program.t) >= 2:
             vmax = velocity_limits(rep, job.program.names)
@@ -816,7 +816,6 @@ def _map_worst(fmap, scale: float, unit: str) -> str:
 
 def _view3d_section(job: Job) -> str:
     """The 3-D views of the cell (``view3d_*.png``, trajgen.report.view3d), embedded when present."""
-    from .view3d import VIEW_FILES, view_caption  # pinocchio, trimesh (the job's side): start-up time
 
     files = [job.dir / f for f in VIEW_FILES if (job.dir / f).is_file()]
     head = '<section id="view3d"><h2>The cell at the worst waypoint</h2>'

@@ -114,7 +114,7 @@ def find_jobs(batch_dir: Path) -> list[JobRow]:
 
 
 def _outcome_chart(rows: list[JobRow]) -> str:
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import MaxNLocator  # heavy optional dependency: start-up time
 
     counts = Counter(o for r in rows for o in r.outcomes)
     labels = sorted(counts, key=lambda k: (k != "ok", k.startswith("error") or k.startswith("unread"), k))

@@ -35,11 +35,15 @@ import html
 import json
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..fileio import atomic_write_text
+from .view3d import _ALPHA, _COLOURS, _shape_mesh, decimate, obstacle_mesh
+
+if TYPE_CHECKING:  # pinocchio is imported where the playback is computed: start-up time of the report
+    import pinocchio as pin
 
 PLAYBACK_FILE = "playback.json"
 MAX_FACES = 1500
@@ -59,6 +63,8 @@ def _se3_list(M: pin.SE3, scale: float = 1e3) -> list[float]:
 
 def kinematic_chain(robot) -> list[dict]:
     """Per joint (1 … njoints − 1): parent, placement, type, axis, q index (see the module doc)."""
+    import pinocchio as pin  # heavy optional dependency: start-up time of the report
+
     model = robot.model
     data = model.createData()
     q0 = pin.neutral(model)
@@ -90,6 +96,8 @@ def kinematic_chain(robot) -> list[dict]:
 
 def chain_fk(chain: list[dict], base: list[float], q: np.ndarray) -> list[np.ndarray]:
     """The browser's forward kinematics in numpy (4 × 4, mm): world_T_joint for joint 0 … n."""
+    import pinocchio as pin  # heavy optional dependency: start-up time of the report
+
 
     def mat(v):
         M = np.eye(4)
@@ -111,11 +119,11 @@ def chain_fk(chain: list[dict], base: list[float], q: np.ndarray) -> list[np.nda
 
 def _bodies(setup) -> list[dict]:
     """Every body with its mesh (body frame, mm), role and attachment (joint, placement)."""
+    # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
     import trimesh
 
     from ..build import build_tool
     from ..scene import load_mesh
-    from .view3d import _ALPHA, _COLOURS, _shape_mesh, decimate, obstacle_mesh
 
     robot, cell = setup.robot, setup.cell
     fr = robot.model.frames[robot.flange_frame]

@@ -25,12 +25,16 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
-import trimesh
 
 from ..fileio import atomic_write_bytes, atomic_write_text
+from .figures import mpl_style
+
+if TYPE_CHECKING:  # pinocchio and trimesh are imported where the views are drawn: start-up time of the report
+    import pinocchio as pin
+    import trimesh
 
 VIEW_FILES = ("view3d_overview.png", "view3d_side.png", "view3d_closeup.png")
 VIEW_INFO = "view3d.json"
@@ -62,7 +66,9 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trim
 
 def _shape_mesh(geometry) -> trimesh.Trimesh | None:
     """A triangle mesh (m) of a URDF collision primitive (coal shape), centred like fcl's."""
+    # heavy optional dependencies: start-up time of the report
     import coal
+    import trimesh
 
     g = geometry
     if isinstance(g, coal.Box):
@@ -82,6 +88,9 @@ def _shape_mesh(geometry) -> trimesh.Trimesh | None:
 
 def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
     """(name, role, mesh in the body frame, m) of every body (role: a key of ``_COLOURS``)."""
+    # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
+    import trimesh
+
     from ..build import build_tool
     from ..scene import load_mesh
 
@@ -115,6 +124,8 @@ def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
 
 def obstacle_mesh(ob, cell_file) -> trimesh.Trimesh | None:
     """An obstacle's shape as a triangle mesh in its own frame (m); None for a kind not drawn."""
+    import trimesh  # heavy optional dependency: start-up time of the report
+
     from ..scene import load_mesh  # as in _bodies
 
     if ob.kind == "mesh" and ob.mesh is not None:
@@ -152,6 +163,8 @@ def world_triangles(bodies, poses_of) -> list[tuple[str, str, np.ndarray, np.nda
 
 def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
     """World poses of the bodies by forward kinematics (when the job has no collision scene)."""
+    import pinocchio as pin  # heavy optional dependency: start-up time of the report
+
     robot, cell = setup.robot, setup.cell
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q_r)
@@ -174,7 +187,7 @@ def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
 
 def _shaded(tri: np.ndarray, colour: str, alpha: float) -> np.ndarray:
     """RGBA per triangle: Lambert shading, intensity 0.45 + 0.55 |n · l| for a light from (−1, −2, 3)."""
-    from matplotlib.colors import to_rgb
+    from matplotlib.colors import to_rgb  # heavy optional dependency: start-up time
 
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
@@ -208,8 +221,6 @@ def render_cell_views(setup, result, out_dir: Path, worst: tuple[int, str], clos
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    from .figures import mpl_style
 
     out_dir = Path(out_dir)
     if len(result.q) == 0:
