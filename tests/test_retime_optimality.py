@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import trajgen.job as job_module
+import trajgen.retime.toppra_stretch as toppra_stretch
 from trajgen.build import build_setup
 from trajgen.job import JobRequest, run_job
 from trajgen.verify import _read_program, _read_waypoints
@@ -95,14 +95,14 @@ def test_process_runs_at_the_feed_cap_or_at_a_joint_limit(tmp_path, head220):
 def test_a_slowed_retimer_is_caught(tmp_path, head220, monkeypatch, what):
     """Mutation check of the test above: the retimer given 30 % of the joint limits (or of the
     feed cap) writes a valid but slow program, which the optimality check rejects."""
-    real = job_module.retime_process
+    real = toppra_stretch.retime_process  # the job imports it from there when it retimes
 
     def slowed(s, q, vmax, amax, feed, rate, **kw):
         if what == "limits":
             return real(s, q, 0.3 * vmax, 0.3 * amax, feed, rate, **kw)
         return real(s, q, vmax, amax, 0.3 * np.asarray(feed), rate, **kw)
 
-    monkeypatch.setattr(job_module, "retime_process", slowed)
+    monkeypatch.setattr(toppra_stretch, "retime_process", slowed)
     short = head_of_path(tmp_path, head220, 60)
     req = JobRequest(CELL, short, tmp_path / "job", report_html=False, formats=["csv"], verify=False)
     assert run_job(req).status == "ok"
