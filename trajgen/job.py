@@ -13,6 +13,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -30,10 +31,12 @@ from .outputs import (
 from .pathcheck import annotate_failures
 from .plan import plan
 from .request import JobRequest  # re-exported: trajgen.job.JobRequest is the public name
-from .retime.toppra_stretch import ProcessTiming, retime_process
 from .trajectory import JointTrajectory
 from .transfer import MAX_VIAS, TransferPlanner, TransferSettings
 from .verify import verify_job
+
+if TYPE_CHECKING:
+    from .retime.toppra_stretch import ProcessTiming
 
 
 @dataclass
@@ -126,20 +129,34 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     report["global_search"] = outcome.summary()
     clear_program_files(out)
     metrics_text = metrics_csv(setup, result)
-    if req.report_html:
-        # the report's feasibility map and 3-D views need the model: computed here, drawn later
-        from .report.feasibility import compute_feasibility
+    played = mapped = False  # playback.json holds the program's; the map and views are written
+
+    def diagnostics(failed: bool) -> None:
+        """The report's feasibility map and 3-D views (``req.feasibility_map``) and the playback of the
+        waypoints reached: they need the model, so they are computed here and drawn by trajgen.report."""
+        nonlocal mapped
+        if not req.report_html:
+            return
+        # the map and the views need matplotlib, trimesh, the integrator: imported for them only
+        from .feasibility import compute_feasibility, worst_waypoint
         from .report.playback import write_playback
         from .report.view3d import render_cell_views
 
         t_f = time.perf_counter()
-        compute_feasibility(setup, result, out)
-        render_cell_views(setup, result, out)
-        write_playback(setup, result, out)  # the waypoints reached; replaced by the program's when ok
-        timings["feasibility"] = time.perf_counter() - t_f
+        if not mapped and (req.feasibility_map == "always" or (failed and req.feasibility_map == "auto")):
+            compute_feasibility(setup, result, out)
+            render_cell_views(setup, result, out, worst_waypoint(result))
+            mapped = True
+        if failed and not played:
+            write_playback(setup, result, out)  # the waypoints reached (an ok job's is the program's)
+        timings["feasibility"] = timings.get("feasibility", 0.0) + time.perf_counter() - t_f
+
+    if req.feasibility_map == "always":
+        diagnostics(failed=False)
 
     def not_converged(failures: list[dict]) -> JobResult:
         """Report the failures, keep the diagnostics, leave no program."""
+        diagnostics(failed=True)
         report["status"] = "not_converged"
         report["failures"] = annotate_failures(setup.path, failures)
         atomic_write_text(out / "metrics.csv", metrics_text)
@@ -151,6 +168,9 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         return not_converged(outcome.failures)
 
     t2 = time.perf_counter()
+    # toppra (and the matplotlib it imports) is heavy: loaded only when a job gets as far as retiming
+    from .retime.toppra_stretch import retime_process
+
     try:
         timing = retime_process(
             setup.s_mm * 1e-3,
@@ -180,9 +200,10 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     }
     written = write_programs(traj, out, formats, "program", options)
     if req.report_html:
-        from .report.playback import write_playback
+        from .report.playback import write_playback  # pinocchio, trimesh: only with a report
 
         write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
+        played = True
     atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
     atomic_write_text(out / "metrics.csv", metrics_text)
     m = report["metrics"]
@@ -208,7 +229,9 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         if not check.ok:
             return not_converged(check.failures())
         atomic_write_text(out / "report.json", _dump(report))
+    t5 = time.perf_counter()
     _html(out, req)
+    timings["report"] = time.perf_counter() - t5
     timings["total"] = time.perf_counter() - t0
     return JobResult("ok", 0, out, report, timings, result.steps, _summary(report))
 

@@ -31,3 +31,5 @@ class JobRequest:
     on_waypoint: Callable[[int, int, float], None] | None = None  # progress: (index, count, s_mm)
     name: str | None = None  # the job's name in report.html (default: the name of ``out``)
     check_path: bool = True  # trajgen.pathcheck before the run (off only for synthetic test paths)
+    # the report's feasibility map and 3-D views: auto (only for a job that did not converge) | always | never
+    feasibility_map: str = "auto"

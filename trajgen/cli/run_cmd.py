@@ -7,8 +7,6 @@ from pathlib import Path
 
 import click
 
-from ..job import JobRequest, run_job
-from ..jobfolder import check_output
 from .progress import TerminalBar, WaypointProgress
 
 
@@ -34,19 +32,26 @@ from .progress import TerminalBar, WaypointProgress
     "--global-search", "global_search", type=click.Choice(["auto", "always", "off"]), default=None,
     help="Override optimize.global_search (the corridor search: docs/optimisation.md).",
 )
+@click.option(
+    "--map", "feasibility_map", type=click.Choice(["auto", "always", "never"]), default="auto", show_default=True,
+    help="The report's feasibility map and 3-D views: auto = only for a job that did not converge.",
+)
 def run(
     cell: Path, path: Path, out: Path, tool, formats, no_report, stamp, as_json, objectives, strategy,
-    global_search,
+    global_search, feasibility_map,
 ) -> None:
     """Generate the joint program for one CAD path on one cell.
 
     Exit 0 ok, 2 bad input, 3 not converged (report.json says why; no program written).
     """
+    from ..job import JobRequest, run_job  # heavy (pinocchio, toppra, fcl): start-up time of the other commands
+    from ..jobfolder import check_output  # numpy: start-up time of the other commands
+
     check_output(out, "job", [cell, path])  # before any work (exit 2)
     req = JobRequest(
         cell=cell, path=path, out=out, tool=tool, formats=list(formats) or None,
         report_html=not no_report, stamp=stamp, objectives=_objective_list(objectives), strategy=strategy,
-        global_search=global_search,
+        global_search=global_search, feasibility_map=feasibility_map,
     )
     bar = TerminalBar(sys.stderr, min_interval_s=0.1)
     if bar.tty:  # a progress bar on a terminal only: cron and Make logs stay clean

@@ -9,10 +9,12 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from ..verify import MOTION_SAMPLES, PROCESS_SAMPLES, VerifyResult, verify_job
+if TYPE_CHECKING:
+    from ..verify import VerifyResult
 
 
 def format_table(rows: list[list[str]]) -> str:
@@ -42,22 +44,25 @@ def render(result: VerifyResult) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
 @click.option(
     "--samples",
-    default=PROCESS_SAMPLES,
-    show_default=True,
+    default=None,
     type=click.IntRange(min=1),
-    help="Process samples of the clearance check besides the waypoints (every k-th, evenly spread).",
+    help="Process samples of the clearance check besides the waypoints (every k-th, evenly spread; "
+    "default 500, trajgen.verify.PROCESS_SAMPLES).",
 )
 @click.option("--clearance-budget", type=float, hidden=True, help="No longer used (a fixed number of samples).")
-def verify(job_dir: Path, as_json: bool, samples: int, clearance_budget: float | None) -> None:
+def verify(job_dir: Path, as_json: bool, samples: int | None, clearance_budget: float | None) -> None:
     """Check a job folder written by 'trajgen run': input hashes, sample times, joint limits,
     contact at every waypoint, clearance, and every controller file against program.csv.
 
     Exit 0 clean, 3 violations (each named), 2 not a job folder.
     """
+    # heavy (pinocchio, scipy, fcl): imported here for the start-up time of the other commands
+    from ..verify import MOTION_SAMPLES, PROCESS_SAMPLES, verify_job
+
     if clearance_budget is not None:
         click.echo("trajgen: warning: --clearance-budget is no longer used: verify checks a fixed number "
                    "of samples (--samples)", err=True)
-    res = verify_job(job_dir, process_samples=samples, motion_samples=MOTION_SAMPLES)
+    res = verify_job(job_dir, process_samples=samples or PROCESS_SAMPLES, motion_samples=MOTION_SAMPLES)
     if as_json:
         click.echo(json.dumps(res.as_dict(), indent=2))
     else:

@@ -27,12 +27,9 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
-import threading
 from collections.abc import Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +38,10 @@ import numpy as np
 from ..errors import InputError
 from ..fileio import atomic_write_text
 from ..jobreader import Program, Table, read_program, read_table
+from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
+from .figures import figure_data_uri, layout, mpl_style, new_figure
+from .playback import playback_section
+from .view3d import VIEW_FILES, view_caption
 
 #: Columns metrics.csv must have (outputs.metrics_csv); virtual joints follow ``iterations``.
 METRICS_COLUMNS = (
@@ -55,7 +56,6 @@ PHASES = ("approach", "process", "retract")
 STATUS_COLOURS = {
     "ok": "#2e7d32", "not_converged": "#e67e00", "error": "#c62828", "unreadable": "#6d4c41",
 }
-_FIG_DPI = 100
 
 CSS = """
 body{font-family:DejaVu Sans,Helvetica,Arial,sans-serif;margin:1.5em auto;max-width:1000px;color:#222;
@@ -125,64 +125,6 @@ def load_job(job_dir: Path) -> Job:
 
 
 # --------------------------------------------------------------------------- figures
-
-
-#: matplotlib's rcParams are global: figures of two threads must not be drawn at the same time.
-_MPL_LOCK = threading.RLock()
-
-
-@contextmanager
-def mpl_style():
-    """Fixed matplotlib settings for the duration of a build, one build at a time."""
-    import matplotlib
-
-    with _MPL_LOCK, matplotlib.rc_context(_rc()):
-        yield
-
-
-def _rc() -> dict:
-    """Fixed matplotlib settings (independent of the user's matplotlibrc)."""
-    import matplotlib
-
-    rc = {k: v for k, v in matplotlib.rcParamsDefault.items() if k != "backend"}
-    rc.update({
-        "svg.hashsalt": "trajgen",
-        "figure.dpi": _FIG_DPI,
-        "savefig.dpi": _FIG_DPI,
-        "font.size": 9,
-        "axes.grid": True,
-        "grid.alpha": 0.35,
-        "axes.titlesize": 10,
-        "legend.fontsize": 8,
-        "path.simplify": True,
-        "agg.path.chunksize": 10000,
-    })
-    return rc
-
-
-def new_figure(width: float = 9.5, height: float = 3.2):
-    """A matplotlib Figure not registered with pyplot (no global state, Agg canvas)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), dpi=_FIG_DPI)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _layout(fig, left: float = 0.85, right: float = 0.2, bottom: float = 0.5, top: float = 0.35,
-            gap: float = 0.45) -> None:
-    """Fixed margins in inches (cheaper than tight_layout, and the same for every job)."""
-    w, h = fig.get_size_inches()
-    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
-                        hspace=gap / (h / max(1, len(fig.axes))), wspace=0.12)
-
-
-def figure_data_uri(fig) -> str:
-    """PNG of ``fig`` as a ``data:`` URI; no metadata (no software/version/time), so deterministic."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_FIG_DPI, metadata={"Software": None})
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _spans(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -266,7 +208,7 @@ class _PathPlots:
             _plain_log_labels(ax)
         ax2.set_xlabel("s along the path (mm)")
         ax2.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def joint_margin(self) -> str:
@@ -284,7 +226,7 @@ class _PathPlots:
         ax.set_ylabel("min joint margin (deg)")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best", ncol=min(4, max(1, len(order))))
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def clearance(self) -> str | None:
@@ -304,7 +246,7 @@ class _PathPlots:
         ax.set_ylabel("clearance (mm)")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def manipulability(self) -> str | None:
@@ -324,7 +266,7 @@ class _PathPlots:
         ax.set_ylabel("manipulability")
         ax.set_xlabel("s along the path (mm)")
         ax.legend(loc="best")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def virtual_joints(self) -> str | None:
@@ -339,7 +281,7 @@ class _PathPlots:
             ax.plot(self.s, self.m.num(name) * scale, ".-", lw=1, ms=3, color="#37474f")
             ax.set_ylabel(f"{name} ({unit})")
         axes[-1].set_xlabel("s along the path (mm)")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
     def contact_speed(self) -> str | None:
@@ -360,13 +302,13 @@ class _PathPlots:
         ax.set_ylim(bottom=0)
         ax.set_ylabel("contact speed Δs/Δt (mm/s)")
         ax.set_xlabel("s along the path (mm)")
-        _layout(fig)
+        layout(fig)
         return figure_data_uri(fig)
 
 
 def _plain_log_labels(ax) -> None:
     """Log-axis labels as plain numbers (0.01), no minor labels: no mathtext, faster to draw."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # heavy optional dependency: start-up time
 
     ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
@@ -417,7 +359,7 @@ def _velocity_figure(prog: Program, vmax: np.ndarray | None) -> str | None:
     axes[0].set_ylabel("|joint velocity| / limit (%)" if vmax is not None else "joint velocity (deg/s)")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 10), frameon=False)
-    _layout(fig, top=0.75)
+    layout(fig, top=0.75)
     return figure_data_uri(fig)
 
 
@@ -755,8 +697,6 @@ def render_html_report(job: Job) -> str:
         parts.append("</section>")
         parts.append(_feasibility_section(job))
         parts.append(_view3d_section(job))
-        from .playback import playback_section
-
         parts.append(playback_section(job.dir, rep))
         if job.program is not None and len(job.program.t) >= 2:
             vmax = velocity_limits(rep, job.program.names)
@@ -778,13 +718,14 @@ def render_html_report(job: Job) -> str:
 
 def _feasibility_section(job: Job) -> str:
     """The feasibility map of ``feasibility.csv`` (trajgen.report.feasibility), or a note that there is none."""
-    from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
-
     head = '<section id="feasibility"><h2>Feasibility map</h2>'
     file = job.dir / FEASIBILITY_FILE
     if not file.is_file():
-        return (head + f"<p>No {FEASIBILITY_FILE} in this folder: the feasibility map was not computed "
-                "(a point tool has no free parameter, or the job stopped before integration).</p></section>")
+        why = ("it is computed only for a job that did not converge; trajgen run --map always computes it "
+               "for every job" if job.report.get("status") == "ok" else
+               "a point tool has no free parameter, the job stopped before integration, or it ran with --map never")
+        return head + f"<p>No {FEASIBILITY_FILE} in this folder: the feasibility map was not computed ({why}).</p>" \
+            "</section>"
     fmap = FeasibilityMap(file)
     if fmap.margin.size == 0:
         return head + f"<p>{FEASIBILITY_FILE} holds no samples.</p></section>"
@@ -848,12 +789,12 @@ def _map_worst(fmap, scale: float, unit: str) -> str:
 
 def _view3d_section(job: Job) -> str:
     """The 3-D views of the cell (``view3d_*.png``, trajgen.report.view3d), embedded when present."""
-    from .view3d import VIEW_FILES, view_caption
 
     files = [job.dir / f for f in VIEW_FILES if (job.dir / f).is_file()]
     head = '<section id="view3d"><h2>The cell at the worst waypoint</h2>'
     if not files:
-        return head + "<p>No 3-D views in this folder (they are drawn when the job runs).</p></section>"
+        return head + ("<p>No 3-D views in this folder: they are drawn when a job does not converge "
+                       "(trajgen run --map always draws them for every job).</p></section>")
     out = [head, f"<p>{esc(view_caption(job.dir))}</p>"]
     for k, f in enumerate(files):
         uri = "data:image/png;base64," + base64.b64encode(f.read_bytes()).decode("ascii")

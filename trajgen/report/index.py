@@ -18,7 +18,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..fileio import atomic_write_text
-from .html import CSS, STATUS_COLOURS, esc, figure_data_uri, fmt_num, mpl_style, new_figure, status_badge
+from .figures import figure_data_uri, mpl_style, new_figure
+from .html import CSS, STATUS_COLOURS, esc, fmt_num, status_badge
 
 #: (report.json metrics key, column title, digits)
 COLUMNS = (
@@ -113,7 +114,7 @@ def find_jobs(batch_dir: Path) -> list[JobRow]:
 
 
 def _outcome_chart(rows: list[JobRow]) -> str:
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import MaxNLocator  # heavy optional dependency: start-up time
 
     counts = Counter(o for r in rows for o in r.outcomes)
     labels = sorted(counts, key=lambda k: (k != "ok", k.startswith("error") or k.startswith("unread"), k))

@@ -2,7 +2,8 @@
 
 The waypoint shown is the first failure's worst waypoint when the job failed, else the waypoint
 with the smallest margin m = 1 − max_o c_o over the monitors (c = criticality, see
-trajgen.objectives.base). At that waypoint's configuration q (robot joints, rad) the scene is
+trajgen.objectives.base); the job picks it (``trajgen.feasibility.worst_waypoint``). At that
+waypoint's configuration q (robot joints, rad) the scene is
 placed (``CollisionScene.update``) and every body is drawn at its world pose from
 ``scene.body_poses``: robot links (the URDF's collision geometry: boxes, cylinders, spheres,
 capsules, cones or meshes), the held body (workpiece or tool), the fixed tools and the
@@ -24,12 +25,16 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
-import trimesh
 
 from ..fileio import atomic_write_bytes, atomic_write_text
+from .figures import mpl_style
+
+if TYPE_CHECKING:  # pinocchio and trimesh are imported where the views are drawn: start-up time of the report
+    import pinocchio as pin
+    import trimesh
 
 VIEW_FILES = ("view3d_overview.png", "view3d_side.png", "view3d_closeup.png")
 VIEW_INFO = "view3d.json"
@@ -40,32 +45,6 @@ _MAX_FACES = 2500
 _COLOURS = {"link": "#90a4ae", "workpiece": "#c8a165", "tool": "#e8731c", "idle_tool": "#f2b27a",
             "obstacle": "#b0b0b0"}
 _ALPHA = {"link": 1.0, "workpiece": 1.0, "tool": 1.0, "idle_tool": 0.9, "obstacle": 0.28}
-
-
-def worst_waypoint(result) -> tuple[int, str]:
-    """(waypoint, reason): the first failure's worst waypoint, else the smallest margin.
-
-    The first failure is the stretch starting earliest; among stretches starting together the kind
-    listed first in ``FAILURE_KINDS`` (unreachable before joint limits, collisions, ...).
-    """
-    if result.failures:
-        from ..integrator import FAILURE_KINDS
-
-        rank = {k: i for i, k in enumerate(FAILURE_KINDS)}
-        f = min(result.failures, key=lambda f: (f.get("waypoint", 0), rank.get(f.get("kind"), len(rank))))
-        wp = int(f.get("worst_waypoint", f.get("waypoint", 0)))
-        return wp, f"first failure: {f.get('kind', '?')} {f.get('where', '')}".strip()
-    best, wp, why = math.inf, 0, "smallest margin"
-    for r in result.records:
-        if not r.margins:
-            continue
-        v = max(r.margins.values(), key=lambda m: m.criticality)
-        margin = 1.0 - v.criticality
-        if margin < best:
-            best, wp = margin, r.index
-            why = f"smallest margin {margin:.2f} ({v.name} {v.where})".strip() if v.criticality > 0 else \
-                "every objective outside its zone; first waypoint shown"
-    return wp, why
 
 
 def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trimesh:
@@ -87,7 +66,9 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trim
 
 def _shape_mesh(geometry) -> trimesh.Trimesh | None:
     """A triangle mesh (m) of a URDF collision primitive (coal shape), centred like fcl's."""
+    # heavy optional dependencies: start-up time of the report
     import coal
+    import trimesh
 
     g = geometry
     if isinstance(g, coal.Box):
@@ -107,6 +88,9 @@ def _shape_mesh(geometry) -> trimesh.Trimesh | None:
 
 def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
     """(name, role, mesh in the body frame, m) of every body (role: a key of ``_COLOURS``)."""
+    # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
+    import trimesh
+
     from ..build import build_tool
     from ..scene import load_mesh
 
@@ -140,6 +124,8 @@ def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
 
 def obstacle_mesh(ob, cell_file) -> trimesh.Trimesh | None:
     """An obstacle's shape as a triangle mesh in its own frame (m); None for a kind not drawn."""
+    import trimesh  # heavy optional dependency: start-up time of the report
+
     from ..scene import load_mesh  # as in _bodies
 
     if ob.kind == "mesh" and ob.mesh is not None:
@@ -177,6 +163,8 @@ def world_triangles(bodies, poses_of) -> list[tuple[str, str, np.ndarray, np.nda
 
 def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
     """World poses of the bodies by forward kinematics (when the job has no collision scene)."""
+    import pinocchio as pin  # heavy optional dependency: start-up time of the report
+
     robot, cell = setup.robot, setup.cell
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q_r)
@@ -199,7 +187,7 @@ def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
 
 def _shaded(tri: np.ndarray, colour: str, alpha: float) -> np.ndarray:
     """RGBA per triangle: Lambert shading, intensity 0.45 + 0.55 |n · l| for a light from (−1, −2, 3)."""
-    from matplotlib.colors import to_rgb
+    from matplotlib.colors import to_rgb  # heavy optional dependency: start-up time
 
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
@@ -222,22 +210,22 @@ def _world_path(setup, q_r: np.ndarray) -> np.ndarray:
     return pts @ X.rotation.T + X.translation
 
 
-def render_cell_views(setup, result, out_dir: Path, close_mm: float = 250.0) -> list[Path]:
+def render_cell_views(setup, result, out_dir: Path, worst: tuple[int, str], close_mm: float = 250.0) -> list[Path]:
     """Draw the three views (``VIEW_FILES``) and ``view3d.json`` into ``out_dir``; return the PNG paths.
 
-    ``setup`` is the job's :class:`trajgen.build.Setup`, ``result`` its integration result.
+    ``setup`` is the job's :class:`trajgen.build.Setup`, ``result`` its integration result,
+    ``worst`` the waypoint to show and why (:func:`trajgen.feasibility.worst_waypoint`).
     Lengths are drawn in mm (world frame); see the module docstring.
     """
+    # heavy optional dependency (matplotlib): start-up time
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from .html import mpl_style
-
     out_dir = Path(out_dir)
     if len(result.q) == 0:
         return []
-    wp, why = worst_waypoint(result)
+    wp, why = worst
     wp = min(max(wp, 0), len(result.q) - 1)
     q = np.asarray(result.q[wp], dtype=float)
     q_r = q[: setup.robot.n]
