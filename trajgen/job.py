@@ -181,6 +181,7 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
             setup.cell.output.rate_hz,
             lower=setup.robot.lower,
             upper=setup.robot.upper,
+            between=between_knots(setup, result.q),
         )
         traj = _assemble(setup, timing, req, result.q[0], result.q[-1])
     except NotConvergedError as exc:
@@ -336,6 +337,45 @@ def _clearance_beyond_influence(setup: Setup, qr: np.ndarray, rho: float, reach:
             if pd.distance < best:
                 best, label = pd.distance, pd.label
     return best, label
+
+
+#: A waypoint-to-waypoint joint step (rad) beyond which the retiming gets knots on the path between.
+KNOT_STEP = math.radians(5.0)
+
+
+def between_knots(setup: Setup, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Configurations on the path between waypoints whose robot joints move more than KNOT_STEP.
+
+    The retiming's spline runs through the waypoints' configurations; between two that lie far
+    apart in joint space (a raster's connecting move, a pass end) it cuts across, and the
+    contact point — the shoe — leaves the path there (a bundled polishing program swung the
+    shoe into the roller's motor so). Each such interval gets ⌈step / KNOT_STEP⌉ − 1 knots: the
+    closed loop's solution (with the null-space objectives) at the pose interpolated on SE(3),
+    A·exp6(t·log6(A⁻¹B)), at s interpolated alike, continued from the previous knot. A knot
+    whose solve does not converge is left out. Returns (s in m, q rows).
+    """
+    integ, n = setup.integrator, setup.robot.n
+    tol = integ.settings.tol_position
+    s_out: list[float] = []
+    q_out: list[np.ndarray] = []
+    for i in range(1, len(Q)):
+        step = float(np.abs(Q[i, :n] - Q[i - 1, :n]).max())
+        if step <= KNOT_STEP:
+            continue
+        m = math.ceil(step / KNOT_STEP)
+        A, B = setup.poses[i - 1], setup.poses[i]
+        d = pin.log6(A.actInv(B)).vector
+        q = Q[i - 1].copy()
+        dq = (Q[i] - Q[i - 1]) / m
+        for k in range(1, m):
+            t = k / m
+            q, ev, _, _ = integ.converge(q + dq, A * pin.exp6(t * d), integ.settings.seed_iterations)
+            if ev.position_error > tol:
+                q = Q[i - 1] + k * dq
+                continue
+            s_out.append(1e-3 * float(setup.s_mm[i - 1] + t * (setup.s_mm[i] - setup.s_mm[i - 1])))
+            q_out.append(q[:n].copy())
+    return np.array(s_out), np.array(q_out).reshape(len(q_out), n)
 
 
 def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> np.ndarray:

@@ -194,15 +194,15 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
     strong = stronger()
     if strong is not None:
         return PlanOutcome(strong, c, "recovered", "", timings)
+    # the search is sampled and its following may fail: before a verdict, the local stage gets
+    # its automatic recovery from home (its whole-path run carries the metrics along the path)
+    rec = recover()
+    if rec.converged:
+        return PlanOutcome(rec, c, "recovered", "", timings)
     if not c.found:
-        # the search is sampled: before calling the job infeasible, the local stage gets its
-        # automatic recovery (its whole-path run carries the metrics along the path)
-        rec = recover()
-        if rec.converged:
-            return PlanOutcome(rec, c, "recovered", "", timings)
         return PlanOutcome(rec, c, "none", "infeasible", timings)
     assert res is not None
-    return PlanOutcome(res, c, "none", "solver", timings)
+    return PlanOutcome(res if _fewer_failures(res, rec) else rec, c, "none", "solver", timings)
 
 
 def interpolated(integ, poses, s_mm, c: Corridor) -> IntegrationResult:

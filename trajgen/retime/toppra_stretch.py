@@ -91,6 +91,7 @@ def retime_process(
     max_attempts: int = 6,
     lower: np.ndarray | None = None,
     upper: np.ndarray | None = None,
+    between: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ProcessTiming:
     """Retime the process stretch and sample it at ``rate_hz``.
 
@@ -110,6 +111,10 @@ def retime_process(
     lower, upper:
         Joint position limits (rad): where the cubic spline through the waypoints would leave
         them between waypoints, extra knots pull it inside (:func:`_knots_inside_limits`).
+    between:
+        Extra knots (s (m), q (rad) rows) strictly between waypoints: configurations on the path
+        between two waypoints whose joints move far (``job.between_knots``), so that the spline
+        follows the contact there instead of cutting across in joint space.
 
     Raises
     ------
@@ -121,6 +126,11 @@ def retime_process(
     n = q_wp.shape[1]
     feed = np.broadcast_to(np.asarray(feed_speed, dtype=float), s_wp.shape).copy()
     s_k, X_k = s_wp, np.column_stack([q_wp, s_wp])
+    if between is not None and len(between[0]):
+        sb, qb = np.asarray(between[0], dtype=float), np.asarray(between[1], dtype=float)
+        order = np.argsort(np.concatenate([s_k, sb]), kind="stable")
+        s_k = np.concatenate([s_k, sb])[order]
+        X_k = np.vstack([X_k, np.column_stack([qb, sb])])[order]
     if lower is not None and upper is not None:
         s_k, X_k = _knots_inside_limits(s_k, X_k, np.asarray(lower, float), np.asarray(upper, float))
     path = toppra.SplineInterpolator(s_k, X_k)
