@@ -126,11 +126,14 @@ def retime_process(
     n = q_wp.shape[1]
     feed = np.broadcast_to(np.asarray(feed_speed, dtype=float), s_wp.shape).copy()
     s_k, X_k = s_wp, np.column_stack([q_wp, s_wp])
+    dense = np.zeros(0)  # extra grid points: the knots between waypoints and the midpoints around them
     if between is not None and len(between[0]):
         sb, qb = np.asarray(between[0], dtype=float), np.asarray(between[1], dtype=float)
         order = np.argsort(np.concatenate([s_k, sb]), kind="stable")
         s_k = np.concatenate([s_k, sb])[order]
         X_k = np.vstack([X_k, np.column_stack([qb, sb])])[order]
+        j = np.searchsorted(s_k, sb)
+        dense = np.concatenate([sb, 0.5 * (s_k[j - 1] + sb), 0.5 * (sb + s_k[np.minimum(j + 1, len(s_k) - 1)])])
     if lower is not None and upper is not None:
         s_k, X_k = _knots_inside_limits(s_k, X_k, np.asarray(lower, float), np.asarray(upper, float))
     path = toppra.SplineInterpolator(s_k, X_k)
@@ -159,7 +162,7 @@ def retime_process(
             pc_vel = constraint.JointVelocityConstraintVarying(vlim_func)
         alim = np.column_stack([-np.append(a, a_feed), np.append(a, a_feed)])
         pc_acc = constraint.JointAccelerationConstraint(alim)
-        grid = np.unique(np.concatenate([s_wp, np.linspace(s_wp[0], s_wp[-1], grid_n)]))
+        grid = np.unique(np.concatenate([s_wp, dense, np.linspace(s_wp[0], s_wp[-1], grid_n)]))
         inst = algo.TOPPRA(
             [pc_vel, pc_acc], path, gridpoints=grid, parametrizer="ParametrizeConstAccel"
         )
