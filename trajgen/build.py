@@ -20,16 +20,15 @@ from .fileio import sha256_file
 from .geometry import frame_from_normal_tangent
 from .integrator import IntegratorSettings, NullSpaceIntegrator, path_turn_allowance
 from .limits import MAX_PROGRAM_SAMPLES, MAX_SUB_STEPS
-from .objectives.clearance import ClearanceObjective
-from .objectives.joint_limits import JointLimitObjective
-from .objectives.singularity import SingularityObjective
+from .objectives import OBJECTIVES, BuildContext, objective_problem
 from .pathcheck import check_path_for_cell
 from .pathfile import PathData, read_path
 from .programs import WRITERS
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
 from .selfcollision import cell_disabled_links
-from .tools import AxisymmetricTool, CylinderTool, PointTool, TorusTool, VirtualMechanism
+from .settings import choice, integrator_fields, trust_region
+from .tools import TOOL_TYPES, PointTool, VirtualMechanism
 from .transfer import MAX_VIAS
 
 
@@ -53,32 +52,21 @@ class Setup:
 
 
 def build_tool(spec: ToolSpec, type_override: str | None = None) -> VirtualMechanism:
-    """The virtual mechanism of a tool spec (``type_override="point"``: the baseline, the
-    tool's surface frame frozen at its nominal contact)."""
+    """The virtual mechanism of a tool spec, by the registry ``trajgen.tools.TOOL_TYPES``
+    (``type_override="point"``: the baseline, the tool's surface frame frozen at its nominal contact)."""
     ttype = type_override or spec.type
-    if ttype == "point" and spec.type == "point":
-        return PointTool()
-    lo = np.array([spec.joint_ranges[j][0] for j in _joint_order(spec)])
-    hi = np.array([spec.joint_ranges[j][1] for j in _joint_order(spec)])
-    if ttype == "point":
+    if ttype == "point" and spec.type != "point":
         # the round tool without its redundancy: its surface frame frozen at the nominal
         # contact (virtual joints at 0, or the nearest value in their range)
         real = build_tool(spec)
         return PointTool(frame=real.surface_frame(np.clip(np.zeros(real.n), real.lower, real.upper)))
-    if ttype == "torus":
-        return TorusTool(spec.params["R"], spec.params["r"], lo, hi)
-    if ttype == "cylinder":
-        return CylinderTool(spec.params["r"], spec.params["L"], lo, hi)
-    if ttype == "axisymmetric":
-        return AxisymmetricTool(
-            lo, hi, "d" in spec.joint_ranges, spec.params.get("radius", 0.03), spec.params.get("length", 0.08)
-        )
-    raise ValueError(f"unknown tool type {ttype}")
-
-
-def _joint_order(spec: ToolSpec) -> list[str]:
-    order = {"torus": ["phi", "gamma"], "cylinder": ["phi", "s"], "axisymmetric": ["theta", "d"]}
-    return [j for j in order[spec.type] if j in spec.joint_ranges]
+    if ttype not in TOOL_TYPES:
+        raise ValueError(f"unknown tool type {ttype}")
+    kind = TOOL_TYPES[ttype]
+    joints = [j for j in kind.JOINTS if j in spec.joint_ranges]
+    lo = np.array([spec.joint_ranges[j][0] for j in joints])
+    hi = np.array([spec.joint_ranges[j][1] for j in joints])
+    return kind.from_spec(spec.params, joints, lo, hi)
 
 
 def path_poses(path: PathData) -> list[pin.SE3]:
@@ -133,55 +121,35 @@ def build_setup(req) -> Setup:
     else:
         task = ContactTask(robot, tool, "tool", spec.mount, cell.workpiece.pose, spec.feed_angle, spec.tilt)
     opt = cell.optimize
-    names = list(robot.joint_names) + list(tool.joint_names)
-    lower = np.concatenate([robot.lower, tool.lower])
-    upper = np.concatenate([robot.upper, tool.upper])
-    eps = np.concatenate(
-        [
-            np.minimum(np.full(robot.n, opt.joint_limit_margin), 0.25 * (robot.upper - robot.lower)),
-            0.15 * (tool.upper - tool.lower),
-        ]
-    )
-    jl = JointLimitObjective(lower, upper, eps, names)
     wanted = req.objectives if req.objectives is not None else opt.objectives
-    available: dict = {"joint_limits": jl}
+    if req.objectives is not None and (problem := objective_problem(list(req.objectives))):
+        raise InputError(problem, None, key="objectives")  # the API's JobRequest (the cell's are checked)
     extra_inputs: dict = {}
     scene = build_scene(cell, spec, tool, robot, opt)
     if scene is not None:
         scene.check_home(robot.home)
-        available["clearance"] = ClearanceObjective(scene, opt.clearance_min, opt.clearance_influence)
     target = _TargetHolder(task)
-    available["singularity"] = SingularityObjective(
-        opt.manipulability_min, opt.singularity_wrist_only, target.jacobian, robot.n, robot=robot
-    )
+    # every registered objective monitors, the wanted ones act (the registry's order, trajgen.objectives)
+    ctx = BuildContext(robot, tool, opt, scene, target.jacobian)
+    available = {name: obj for name, make in OBJECTIVES.items() if (obj := make(ctx)) is not None}
     monitors = list(available.values())
-    objectives = [available[o] for o in wanted if o in available]
+    objectives = [available[o] for o in wanted if o in available]  # clearance needs a scene
 
-    # trust region per step: robot joints 3°, virtual angles 4°, virtual lengths 4 mm
-    max_step = np.concatenate(
-        [np.full(robot.n, math.radians(3.0)), [0.004 if p else math.radians(4.0) for p in tool.prismatic]]
-    )
-    max_null = np.concatenate(
-        [np.full(robot.n, math.radians(0.5)), [0.001 if p else math.radians(1.0) for p in tool.prismatic]]
-    )
+    max_step, max_null = trust_region(robot.n, tool.prismatic)  # per step (trajgen.settings)
     tilt_tol = spec.tilt_tolerance
     if path.tilt_tol_deg is not None:
         tilt_tol = math.radians(float(np.min(path.tilt_tol_deg)))
+    fields = integrator_fields(opt)  # the settings declared for the integrator (trajgen.settings)
+    if req.strategy:
+        if req.strategy not in choice("strategy").choices:
+            raise InputError(f"unknown strategy {req.strategy!r}; expected one of {list(choice('strategy').choices)}",
+                             None, key="strategy")
+        fields["strategy"] = req.strategy
     settings = IntegratorSettings(
-        tol_position=opt.tol_position,
-        tol_orientation=opt.tol_orientation,
-        step=opt.step,
-        gain=opt.gain,
-        null_gain=opt.null_gain,
-        correction_null_steps=opt.correction_null_steps,
+        **fields,
+        weights=opt.weights,
         max_step=max_step,
         max_null_step=max_null,
-        max_iterations=opt.max_iterations,
-        strategy=req.strategy or opt.strategy,
-        weights=opt.weights,
-        max_joint_step=opt.max_joint_step,
-        clearance_min=opt.clearance_min,
-        manipulability_min=opt.manipulability_min,
         relax_rows=(3, 4) if tilt_tol > 0 else (),
         relax_tolerance=tilt_tol,
     )

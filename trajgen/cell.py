@@ -36,54 +36,15 @@ from .limits import (
     POSITION_MM,
     RATE_HZ,
     RPY_DEG,
-    STANDOFF_MM,
     TILT_DEG,
     TILT_TOLERANCE_DEG,
-    TOOL_LENGTH_MM,
-    TOOL_RADIUS_MM,
     VELOCITY_DEG_S,
     VIRTUAL_INERTIA,
     Bound,
 )
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One ``optimize`` setting: YAML key, OptimizeSpec attribute, bound, default (YAML units)
-    and the factor to SI. cell.py validates by it, build.py reads the attribute."""
-
-    key: str
-    attr: str
-    bound: Bound
-    default: float
-    scale: float = 1.0
-    integer: bool = False
-
-
-_DEG = math.pi / 180.0
-OPTIMIZE_SETTINGS = (
-    Setting("joint_limit_margin_deg", "joint_limit_margin", Bound(0.0, 90.0, "°", lo_open=True), 10.0, _DEG),
-    Setting("clearance_min_mm", "clearance_min", Bound(0.0, 1_000.0, "mm"), 5.0, 1e-3),
-    Setting("clearance_influence_mm", "clearance_influence", Bound(0.0, 2_000.0, "mm", lo_open=True), 60.0, 1e-3),
-    Setting("manipulability_min", "manipulability_min", Bound(0.0, 1_000.0), 0.01),
-    Setting("max_joint_step_deg", "max_joint_step", Bound(0.0, 360.0, "°", lo_open=True), 5.0, _DEG),
-    Setting("step_mm", "step", Bound(0.01, 100.0, "mm"), 2.0, 1e-3),
-    Setting("gain", "gain", Bound(0.0, 1.0, lo_open=True), 1.0),
-    Setting("null_gain", "null_gain", Bound(0.0, 1_000.0), 1.0),
-    Setting("max_iterations", "max_iterations", Bound(1, 10_000, "iterations"), 60, integer=True),
-    Setting("seeds", "seeds", Bound(1, 64, "starts"), 1, integer=True),
-)
-TOLERANCE_SETTINGS = (
-    Setting("position_mm", "tol_position", Bound(0.0001, 10.0, "mm"), 0.1, 1e-3),
-    Setting("orientation_deg", "tol_orientation", Bound(0.0001, 10.0, "°"), 0.1, _DEG),
-)
-WEIGHT = Bound(0.0, 1e6)
-
-
-def _si(key: str) -> float:
-    """The default of an ``optimize`` (or ``optimize.tolerance``) setting, SI."""
-    st = next(x for x in OPTIMIZE_SETTINGS + TOLERANCE_SETTINGS if x.key == key)
-    return st.default if st.integer else st.default * st.scale
+from .objectives import OBJECTIVES, objective_problem
+from .settings import CHOICES, OPTIMIZE_SETTINGS, TOLERANCE_SETTINGS, WEIGHT, choice, si_default
+from .tools import TOOL_TYPES
 
 
 @dataclass
@@ -172,29 +133,29 @@ class RobotSpec:
 
 @dataclass
 class OptimizeSpec:
-    """Redundancy-resolution settings (DESIGN.md §3), SI."""
+    """Redundancy-resolution settings (DESIGN.md §3), SI. Defaults, bounds and units are declared
+    once, in :mod:`trajgen.settings`."""
 
-    strategy: str = "most_critical"
+    strategy: str = choice("strategy").default
     # all three by default: a cell written from scratch needs the clearance objective (a shoe next to a
     # grinder) and the singularity one (a wrist near its singularity) as much as the joint limits
     objectives: list[str] = field(default_factory=lambda: ["joint_limits", "clearance", "singularity"])
     weights: dict[str, float] = field(default_factory=dict)
-    # the numeric settings' bounds and defaults are declared once, in OPTIMIZE_SETTINGS
-    joint_limit_margin: float = _si("joint_limit_margin_deg")
-    clearance_min: float = _si("clearance_min_mm")
-    clearance_influence: float = _si("clearance_influence_mm")
-    manipulability_min: float = _si("manipulability_min")
+    joint_limit_margin: float = si_default("joint_limit_margin")
+    clearance_min: float = si_default("clearance_min")
+    clearance_influence: float = si_default("clearance_influence")
+    manipulability_min: float = si_default("manipulability_min")
     singularity_wrist_only: bool = False
-    max_joint_step: float = _si("max_joint_step_deg")
-    tol_position: float = _si("position_mm")
-    tol_orientation: float = _si("orientation_deg")
-    step: float = _si("step_mm")
-    gain: float = _si("gain")
-    null_gain: float = _si("null_gain")
-    correction_null_steps: str = "all"  # "all" | "sub_steps": which corrections at a waypoint take the null step
-    max_iterations: int = int(_si("max_iterations"))
-    seeds: int = int(_si("seeds"))
-    global_search: str = "auto"  # auto | always | off (trajgen.plan)
+    max_joint_step: float = si_default("max_joint_step")
+    tol_position: float = si_default("tol_position")
+    tol_orientation: float = si_default("tol_orientation")
+    step: float = si_default("step")
+    gain: float = si_default("gain")
+    null_gain: float = si_default("null_gain")
+    correction_null_steps: str = choice("correction_null_steps").default
+    max_iterations: int = int(si_default("max_iterations"))
+    seeds: int = int(si_default("seeds"))
+    global_search: str = choice("global_search").default
     allowed_contacts: list[tuple[str, str]] = field(default_factory=list)
 
 
@@ -233,13 +194,6 @@ class Cell:
 # parsing and validation
 # ---------------------------------------------------------------------------------------
 
-TOOL_JOINTS = {
-    "torus": ("phi", "gamma"),
-    "cylinder": ("phi", "s"),
-    "axisymmetric": ("theta", "d"),
-    "point": (),
-}
-OBJECTIVES = ("joint_limits", "clearance", "singularity", "orientation")
 FORMATS_HINT = "csv, json, rapid, krl, urscript, fanuc, egm, rsi"
 
 
@@ -421,6 +375,10 @@ class _Section:
     def section(self, k: str, required: bool = True) -> _Section | None:
         v = self.raw(k, required)
         return None if v is None else _Section(v, self.file, self.key(k))
+
+    def section_or_empty(self, k: str) -> _Section:
+        """The section ``k``, or an empty one (every key at its default) when it is absent."""
+        return self.section(k, required=False) or _Section({}, self.file, self.key(k))
 
     def string(
         self, k: str, required: bool = True, default: str | None = None, choices=None, max_chars: int = 4096
@@ -646,58 +604,13 @@ def _workpiece(s: _Section, holds: str) -> WorkpieceSpec:
 
 def _tool(tools: _Section, name: str, holds: str) -> ToolSpec:
     s = tools.section(name)
-    ttype = s.string("type", choices=tuple(TOOL_JOINTS))
+    ttype = s.string("type", choices=tuple(TOOL_TYPES))
+    kind = TOOL_TYPES[ttype]  # the registry (trajgen.tools): its keys, dimensions and virtual joints
     common = ["type", "pose", "mount", "joints_deg", "feed_angle_deg", "tilt_deg", "tilt_tolerance_deg",
               "mesh", "mesh_units", "virtual_inertia", "notes"]
-    extra = {
-        "torus": ["R_mm", "r_mm"],
-        "cylinder": ["r_mm", "length_mm"],
-        "axisymmetric": ["standoff_mm", "radius_mm", "length_mm"],
-        "point": ["radius_mm", "length_mm"],
-    }[ttype]
-    s.allow(*common, *extra)
-    params: dict[str, float] = {}
-    if ttype == "torus":
-        R = s.number("R_mm", TOOL_RADIUS_MM)
-        r = s.number("r_mm", TOOL_RADIUS_MM)
-        if r >= R:
-            raise s.err("r_mm", f"a torus needs r < R (got r = {r:g} mm, R = {R:g} mm)")
-        params = {"R": R * 1e-3, "r": r * 1e-3}
-    elif ttype == "cylinder":
-        params = {
-            "r": s.number("r_mm", TOOL_RADIUS_MM) * 1e-3,
-            "L": s.number("length_mm", TOOL_LENGTH_MM) * 1e-3,
-        }
-    else:
-        params = {
-            "radius": s.number("radius_mm", TOOL_RADIUS_MM, required=False, default=30.0) * 1e-3,
-            "length": s.number("length_mm", TOOL_LENGTH_MM, required=False, default=80.0) * 1e-3,
-        }
-    ranges: dict[str, tuple[float, float]] = {}
-    jd = s.section("joints_deg", required=ttype in ("torus", "cylinder"))
-    names = TOOL_JOINTS[ttype]
-    if ttype == "point":
-        if jd is not None and jd.data:
-            raise s.err("joints_deg", "a point tool has no virtual joints")
-    else:
-        jd = jd or _Section({}, s.file, s.key("joints_deg"))
-        jd.allow(*([names[0], "gamma"] if ttype == "torus" else [names[0]]))
-        if ttype == "axisymmetric":
-            ranges["theta"] = jd.range_pair("theta", jd.raw("theta", False, [-180.0, 180.0]), _DEG, JOINT_DEG)
-        else:
-            ranges["phi"] = jd.range_pair("phi", jd.raw("phi"), _DEG, JOINT_DEG)
-        if ttype == "torus":
-            ranges["gamma"] = jd.range_pair("gamma", jd.raw("gamma"), _DEG, JOINT_DEG)
-            if ranges["gamma"][0] <= -np.pi / 2 or ranges["gamma"][1] >= np.pi / 2:
-                raise jd.err("gamma", "expected a range inside (-90, 90) degrees")
-    if ttype == "cylinder":
-        half = params["L"] / 2
-        ranges["s"] = (-half, half)
-    if ttype == "axisymmetric" and s.has("standoff_mm"):
-        lo, hi = s.range_pair("standoff_mm", s.raw("standoff_mm"), 1e-3, STANDOFF_MM)
-        if lo < 0:
-            raise s.err("standoff_mm", "expected a stand-off range of non-negative distances")
-        ranges["d"] = (lo, hi)
+    s.allow(*common, *kind.CELL_KEYS)
+    params, ranges = kind.read_cell(s)
+    names = kind.JOINTS
     pose = s.pose("pose", required=False)
     mount = s.pose("mount", required=False)
     if holds == "workpiece" and pose is None:
@@ -776,16 +689,17 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
     if s is None:
         return o
     s.allow(
-        "strategy", "objectives", "weights", "joint_limit_margin_deg", "clearance_min_mm",
-        "clearance_influence_mm", "manipulability_min", "singularity", "max_joint_step_deg", "tolerance",
-        "step_mm", "gain", "null_gain", "correction_null_steps", "max_iterations", "seeds", "allowed_contacts",
-        "global_search",
+        "objectives", "weights", "singularity", "tolerance", "allowed_contacts",
+        *(st.key for st in OPTIMIZE_SETTINGS), *(c.key for c in CHOICES),
     )
-    o.strategy = s.string(
-        "strategy", required=False, default=o.strategy, choices=("most_critical", "weighted")
-    )
-    listed = s.string_list("objectives", required=False, choices=OBJECTIVES)
-    o.objectives = listed if listed is not None else o.objectives  # [] is "none"
+    for c in CHOICES:
+        setattr(o, c.key, s.string(c.key, required=False, default=c.default, choices=c.choices))
+    listed = s.string_list("objectives", required=False)
+    if listed is not None:  # [] is "none"
+        problem = objective_problem(listed)  # the registry's names (trajgen.objectives)
+        if problem:
+            raise s.err("objectives", problem)
+        o.objectives = listed
     w = s.section("weights", required=False)
     if w is not None:
         w.allow(*OBJECTIVES)
@@ -806,8 +720,6 @@ def _optimize(s: _Section | None) -> OptimizeSpec:
         tol.allow(*(st.key for st in TOLERANCE_SETTINGS))
         for st in TOLERANCE_SETTINGS:
             setattr(o, st.attr, tol.number(st.key, st.bound, False, st.default) * st.scale)
-    o.correction_null_steps = s.string("correction_null_steps", False, "all", choices=("all", "sub_steps"))
-    o.global_search = s.string("global_search", False, "auto", choices=("auto", "always", "off"))
     ac = s.raw("allowed_contacts", required=False, default=[])
     if not isinstance(ac, list) or not all(
         isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in ac

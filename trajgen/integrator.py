@@ -44,6 +44,7 @@ import pinocchio as pin
 from . import nullspace as ns
 from .contact import ContactTask, TaskEvaluation
 from .objectives.base import Objective, ObjectiveValue, StepContext
+from .settings import STEP_ANGLE, choice, si_default, trust_region
 
 FAILURE_KINDS = (
     "unreachable", "joint_limit", "collision", "singularity", "discontinuity", "tolerance", "infeasible",
@@ -68,26 +69,27 @@ RECOVERY_SCHEDULE: tuple[dict, ...] = (
 class IntegratorSettings:
     """Integration settings, SI (m, rad)."""
 
-    tol_position: float = 1e-4
-    tol_orientation: float = math.radians(0.1)
-    step: float = 0.002  # max target motion per sub-step (m)
-    step_angle: float = math.radians(2.0)  # max target rotation per sub-step (rad)
-    gain: float = 1.0  # K: share of the error removed per step
-    null_gain: float = 1.0  # k of eq. 18 (scales the normalised null step)
+    # the cell's settings: defaults declared once, in trajgen.settings
+    tol_position: float = si_default("tol_position")
+    tol_orientation: float = si_default("tol_orientation")
+    step: float = si_default("step")  # max target motion per sub-step (m)
+    step_angle: float = STEP_ANGLE  # max target rotation per sub-step (rad)
+    gain: float = si_default("gain")  # K: share of the error removed per step
+    null_gain: float = si_default("null_gain")  # k of eq. 18 (scales the normalised null step)
     # which closed-loop corrections at a waypoint take the full null step: "all", or "sub_steps"
     # (as many as there were sub-steps to the waypoint; later ones only past a threshold)
-    correction_null_steps: str = "all"
-    max_step: np.ndarray | None = None  # per-joint trust region (rad or m) per step
+    correction_null_steps: str = choice("correction_null_steps").default
+    max_step: np.ndarray | None = None  # per-joint trust region (rad or m) per step (None: settings.trust_region)
     max_null_step: np.ndarray | None = None  # per-joint null-space step (rad or m)
-    max_iterations: int = 60  # closed-loop corrections per waypoint
+    max_iterations: int = int(si_default("max_iterations"))  # closed-loop corrections per waypoint
     seed_iterations: int = 3000  # closed-loop iterations from home to the first waypoint
-    strategy: str = "most_critical"  # or "weighted"
+    strategy: str = choice("strategy").default  # or "weighted"
     weights: dict[str, float] = field(default_factory=dict)
     damping_threshold: float = 1e-3  # σ_min/σ_max below which damping starts
     damping_max: float = 1e-2  # largest λ² relative to σ_max²
-    max_joint_step: float = math.radians(5.0)  # between consecutive waypoints (robot joints)
-    clearance_min: float = 0.005
-    manipulability_min: float = 0.01
+    max_joint_step: float = si_default("max_joint_step")  # between consecutive waypoints (robot joints)
+    clearance_min: float = si_default("clearance_min")
+    manipulability_min: float = si_default("manipulability_min")
     relax_rows: tuple[int, ...] = ()  # task rows that may leave the primary task (tilt)
     relax_tolerance: float = 0.0  # their tolerance (rad)
 
@@ -184,14 +186,9 @@ class NullSpaceIntegrator:
         self._H = np.zeros((self.dof, self.dof))
         self._H[self.n :, self.n :] = np.diag(self.Hv) if self.nv else np.zeros((0, 0))
         st = settings
-        self.max_step = (
-            np.full(self.dof, math.radians(2.0)) if st.max_step is None else np.asarray(st.max_step)
-        )
-        self.max_null = (
-            np.full(self.dof, math.radians(0.3))
-            if st.max_null_step is None
-            else np.asarray(st.max_null_step)
-        )
+        default_step, default_null = trust_region(self.n, task.tool.prismatic)
+        self.max_step = default_step if st.max_step is None else np.asarray(st.max_step)
+        self.max_null = default_null if st.max_null_step is None else np.asarray(st.max_null_step)
         self._max_step_l = self.max_step.tolist()
         self._max_null_l = self.max_null.tolist()
         self.on_target = None  # callback(P) before each step: objectives that need the target

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from ..settings import choice  # the declarations only (no numpy): start-up stays light
 from .progress import TerminalBar, WaypointProgress
 
 
@@ -21,15 +22,15 @@ from .progress import TerminalBar, WaypointProgress
 @click.option("--json", "as_json", is_flag=True, help="Print report.json to stdout.")
 @click.option(
     "--objectives", default=None, metavar="LIST",
-    help="Override optimize.objectives: comma-separated names (joint_limits, clearance, singularity), "
-    "or 'none'.",
+    help="Override optimize.objectives: comma-separated names of the registered objectives "
+    "(trajgen.objectives; a wrong name lists them), or 'none'.",
 )
 @click.option(
-    "--strategy", type=click.Choice(["most_critical", "weighted"]), default=None,
+    "--strategy", type=click.Choice(choice("strategy").choices), default=None,
     help="Override optimize.strategy.",
 )
 @click.option(
-    "--global-search", "global_search", type=click.Choice(["auto", "always", "off"]), default=None,
+    "--global-search", "global_search", type=click.Choice(choice("global_search").choices), default=None,
     help="Override optimize.global_search (the corridor search: docs/optimisation.md).",
 )
 @click.option(
@@ -81,13 +82,10 @@ def _objective_list(text: str | None) -> list[str] | None:
         return None
     if text.strip().lower() == "none":
         return []
+    from ..objectives import objective_problem  # the registry (numpy, pinocchio): start-up of the other commands
+
     names = [t.strip() for t in text.split(",") if t.strip()]
-    known = ("joint_limits", "clearance", "singularity")
-    bad = [t for t in names if t not in known]
-    if bad or not names:
-        raise click.BadParameter(
-            f"unknown objective(s) {', '.join(map(repr, bad)) or repr(text)}; expected a comma-separated list "
-            f"of {', '.join(known)}, or 'none'",
-            param_hint="'--objectives'",
-        )
+    problem = objective_problem(names) if names else f"no objective in {text!r}"
+    if problem:  # the registry's names (trajgen.objectives), as for optimize.objectives
+        raise click.BadParameter(f"{problem}; give a comma-separated list, or 'none'", param_hint="'--objectives'")
     return names

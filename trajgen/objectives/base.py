@@ -12,8 +12,9 @@ zone), 1 when the margin has reached its threshold, larger past it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -80,3 +81,36 @@ class Objective(Protocol):
 
     def evaluate(self, ctx: StepContext) -> ObjectiveValue:  # pragma: no cover - protocol
         ...
+
+
+@dataclass
+class BuildContext:
+    """What an objective's factory (the registry ``trajgen.objectives.OBJECTIVES``) may read to
+    build the objective for one job (``trajgen.build.build_setup``).
+
+    ``robot`` the :class:`~trajgen.robot.Robot`, ``tool`` the tool's virtual mechanism,
+    ``optimize`` the cell's ``OptimizeSpec`` (SI), ``scene`` the collision scene (None when the
+    cell has no bodies), ``target_jacobian(q)`` the augmented task Jacobian at the waypoint the
+    integrator is working on.
+    """
+
+    robot: Any
+    tool: Any
+    optimize: Any
+    scene: Any
+    target_jacobian: Callable[[np.ndarray], np.ndarray]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower limits of all n + n_v joints."""
+        return np.concatenate([self.robot.lower, self.tool.lower])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper limits of all n + n_v joints."""
+        return np.concatenate([self.robot.upper, self.tool.upper])
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of all n + n_v joints (robot first)."""
+        return list(self.robot.joint_names) + list(self.tool.joint_names)

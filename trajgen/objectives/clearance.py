@@ -26,10 +26,14 @@ margin is then at least ρ).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..scene import CollisionScene
-from .base import ObjectiveValue, StepContext
+from .base import BuildContext, ObjectiveValue, StepContext
+
+if TYPE_CHECKING:  # the scene imports the cell, which imports this package's registry
+    from ..scene import CollisionScene
 
 
 class ClearanceObjective:
@@ -74,3 +78,10 @@ class ClearanceObjective:
             return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, "")
         crit = max(0.0, (rho - closest.distance) / (rho - self.d_min))
         return ObjectiveValue(self.name, value, grad, crit, closest.distance, self.d_min, closest.label)
+
+
+def from_context(ctx: BuildContext) -> ClearanceObjective | None:
+    """The job's clearance objective (None when the cell has no collision scene)."""
+    if ctx.scene is None:
+        return None
+    return ClearanceObjective(ctx.scene, ctx.optimize.clearance_min, ctx.optimize.clearance_influence)

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .base import ObjectiveValue, StepContext
+from .base import BuildContext, ObjectiveValue, StepContext
 
 
 class JointLimitObjective:
@@ -117,3 +117,16 @@ class JointLimitObjective:
             threshold=0.0,
             where=self.names[j],
         )
+
+
+def from_context(ctx: BuildContext) -> JointLimitObjective:
+    """The job's joint-limit objective: the band ε is ``joint_limit_margin_deg`` (at most a quarter
+    of the range) for robot joints, 15 % of the range for virtual joints."""
+    robot, tool = ctx.robot, ctx.tool
+    eps = np.concatenate(
+        [
+            np.minimum(np.full(robot.n, ctx.optimize.joint_limit_margin), 0.25 * (robot.upper - robot.lower)),
+            0.15 * (tool.upper - tool.lower),
+        ]
+    )
+    return JointLimitObjective(ctx.lower, ctx.upper, eps, ctx.joint_names)

@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .base import ObjectiveValue, StepContext
+from .base import BuildContext, ObjectiveValue, StepContext
 
 
 class SingularityObjective:
@@ -176,3 +176,11 @@ def _cross(a: list[float], b: list[float]) -> list[float]:
 def _triple(a: list[float], b: list[float], c: list[float]) -> float:
     """a · (b × c) = det [a b c]."""
     return a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+
+
+def from_context(ctx: BuildContext) -> SingularityObjective:
+    """The job's singularity objective (``manipulability_min``, ``singularity.wrist_only``)."""
+    opt = ctx.optimize
+    return SingularityObjective(
+        opt.manipulability_min, opt.singularity_wrist_only, ctx.target_jacobian, ctx.robot.n, robot=ctx.robot
+    )

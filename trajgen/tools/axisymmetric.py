@@ -16,10 +16,37 @@ import pinocchio as pin
 import trimesh
 
 from ..geometry import rot_z
+from ..limits import JOINT_DEG, STANDOFF_MM, TOOL_LENGTH_MM, TOOL_RADIUS_MM
 from .base import VirtualMechanism
 
 
 class AxisymmetricTool(VirtualMechanism):
+    JOINTS = ("theta", "d")
+    CELL_KEYS = ("standoff_mm", "radius_mm", "length_mm")
+
+    @classmethod
+    def read_cell(cls, s) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+        """``radius_mm``/``length_mm`` (collision shape; 30/80 by default), ``joints_deg: {theta: [lo, hi]}``
+        (±180° by default) and an optional ``standoff_mm: [lo, hi]`` (the virtual joint d)."""
+        params = {
+            "radius": s.number("radius_mm", TOOL_RADIUS_MM, required=False, default=30.0) * 1e-3,
+            "length": s.number("length_mm", TOOL_LENGTH_MM, required=False, default=80.0) * 1e-3,
+        }
+        jd = s.section_or_empty("joints_deg")
+        jd.allow("theta")
+        ranges = {"theta": jd.range_pair("theta", jd.raw("theta", False, [-180.0, 180.0]), np.pi / 180.0, JOINT_DEG)}
+        if s.has("standoff_mm"):
+            lo, hi = s.range_pair("standoff_mm", s.raw("standoff_mm"), 1e-3, STANDOFF_MM)
+            if lo < 0:
+                raise s.err("standoff_mm", "expected a stand-off range of non-negative distances")
+            ranges["d"] = (lo, hi)
+        return params, ranges
+
+    @classmethod
+    def from_spec(cls, params: dict[str, float], joints: list[str], lower: np.ndarray,
+                  upper: np.ndarray) -> AxisymmetricTool:
+        return cls(lower, upper, "d" in joints, params.get("radius", 0.03), params.get("length", 0.08))
+
     def __init__(
         self,
         lower: np.ndarray,

@@ -24,6 +24,27 @@ class VirtualMechanism(ABC):
     #: True for joints measured in metres (prismatic), False for radians
     prismatic: tuple[bool, ...] = ()
 
+    # -- the tool type, as the cell file and trajgen.build.build_tool see it --------------------
+    #: every virtual joint a tool of this type can have, in the order of q_v (a cell may leave out
+    #: an optional one, e.g. the axisymmetric tool's stand-off ``d``)
+    JOINTS: tuple[str, ...] = ()
+    #: the cell file's keys specific to this type (beside the common ones: pose, mount, joints_deg, …)
+    CELL_KEYS: tuple[str, ...] = ()
+
+    @classmethod
+    def read_cell(cls, s) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+        """The dimensions (m) and the virtual joints' ranges (rad or m) of the tool section ``s`` of
+        a cell file (a ``trajgen.cell`` section reader: ``number``, ``raw``, ``range_pair``,
+        ``section_or_empty``, ``err``, each naming the file and key in its errors)."""
+        raise NotImplementedError(f"{cls.__name__} cannot be read from a cell file")
+
+    @classmethod
+    def from_spec(cls, params: dict[str, float], joints: list[str], lower: np.ndarray,
+                  upper: np.ndarray) -> VirtualMechanism:
+        """The mechanism of a validated tool spec: its ``params`` (m), the virtual joints it has
+        (``joints``, in :attr:`JOINTS` order) and their ranges."""
+        raise NotImplementedError(f"{cls.__name__} cannot be built from a tool spec")
+
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
         self.lower = np.asarray(lower, dtype=float).reshape(-1)
         self.upper = np.asarray(upper, dtype=float).reshape(-1)

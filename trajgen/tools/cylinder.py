@@ -17,12 +17,32 @@ import pinocchio as pin
 import trimesh
 
 from ..geometry import rot_y
+from ..limits import JOINT_DEG, TOOL_LENGTH_MM, TOOL_RADIUS_MM
 from .base import VirtualMechanism
 
 
 class CylinderTool(VirtualMechanism):
     joint_names = ("phi", "s")
     prismatic = (False, True)
+    JOINTS = ("phi", "s")
+    CELL_KEYS = ("r_mm", "length_mm")
+
+    @classmethod
+    def read_cell(cls, s) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+        """``r_mm``, ``length_mm`` and ``joints_deg: {phi: [lo, hi]}``; s spans the roller's length."""
+        params = {
+            "r": s.number("r_mm", TOOL_RADIUS_MM) * 1e-3,
+            "L": s.number("length_mm", TOOL_LENGTH_MM) * 1e-3,
+        }
+        jd = s.section("joints_deg")
+        jd.allow("phi")
+        half = params["L"] / 2
+        return params, {"phi": jd.range_pair("phi", jd.raw("phi"), np.pi / 180.0, JOINT_DEG), "s": (-half, half)}
+
+    @classmethod
+    def from_spec(cls, params: dict[str, float], joints: list[str], lower: np.ndarray,
+                  upper: np.ndarray) -> CylinderTool:
+        return cls(params["r"], params["L"], lower, upper)
 
     def __init__(self, r: float, L: float, lower: np.ndarray, upper: np.ndarray):
         super().__init__(lower, upper)

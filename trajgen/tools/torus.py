@@ -21,12 +21,34 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
+from ..limits import JOINT_DEG, TOOL_RADIUS_MM
 from .base import VirtualMechanism
 
 
 class TorusTool(VirtualMechanism):
     joint_names = ("phi", "gamma")
     prismatic = (False, False)
+    JOINTS = ("phi", "gamma")
+    CELL_KEYS = ("R_mm", "r_mm")
+
+    @classmethod
+    def read_cell(cls, s) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+        """``R_mm``, ``r_mm`` (r < R) and ``joints_deg: {phi: [lo, hi], gamma: [lo, hi]}`` (γ inside ±90°)."""
+        R = s.number("R_mm", TOOL_RADIUS_MM)
+        r = s.number("r_mm", TOOL_RADIUS_MM)
+        if r >= R:
+            raise s.err("r_mm", f"a torus needs r < R (got r = {r:g} mm, R = {R:g} mm)")
+        jd = s.section("joints_deg")
+        jd.allow("phi", "gamma")
+        ranges = {j: jd.range_pair(j, jd.raw(j), math.pi / 180.0, JOINT_DEG) for j in ("phi", "gamma")}
+        if ranges["gamma"][0] <= -np.pi / 2 or ranges["gamma"][1] >= np.pi / 2:
+            raise jd.err("gamma", "expected a range inside (-90, 90) degrees")
+        return {"R": R * 1e-3, "r": r * 1e-3}, ranges
+
+    @classmethod
+    def from_spec(cls, params: dict[str, float], joints: list[str], lower: np.ndarray,
+                  upper: np.ndarray) -> TorusTool:
+        return cls(params["R"], params["r"], lower, upper)
 
     def __init__(self, R: float, r: float, lower: np.ndarray, upper: np.ndarray, width: float | None = None):
         """``R`` major radius (m, wheel centre to tube centre), ``r`` tube radius (m)."""
