@@ -139,11 +139,12 @@ def build_setup(req) -> Setup:
     tilt_tol = spec.tilt_tolerance
     if path.tilt_tol_deg is not None:
         tilt_tol = math.radians(float(np.min(path.tilt_tol_deg)))
+    for key in ("strategy", "global_search"):  # the request's overrides (the cell's are checked)
+        value, known = getattr(req, key, None), choice(key).choices
+        if value and value not in known:
+            raise InputError(f"unknown {key} {value!r}; expected one of {list(known)}", None, key=key)
     fields = integrator_fields(opt)  # the settings declared for the integrator (trajgen.settings)
     if req.strategy:
-        if req.strategy not in choice("strategy").choices:
-            raise InputError(f"unknown strategy {req.strategy!r}; expected one of {list(choice('strategy').choices)}",
-                             None, key="strategy")
         fields["strategy"] = req.strategy
     settings = IntegratorSettings(
         **fields,
