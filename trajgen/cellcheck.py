@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .build import build_tool
 from .cell import Cell, ToolSpec, load_cell
 from .errors import InputError
 from .fileio import atomic_write_bytes, atomic_write_text
@@ -91,8 +92,6 @@ class _View:
 
 def check_cell(cell_file: str | Path, tool: str | None = None, out: str | Path | None = None) -> CellCheck:
     """Check a cell file; write the picture and the page into ``out`` (if given)."""
-    from .build import build_tool
-
     cell = load_cell(cell_file)
     name = tool or cell.process.tool
     if name not in cell.tools:
@@ -162,8 +161,6 @@ class HomeScene:
 
 def _home_scene(cell: Cell, robot: Robot, in_use: str) -> HomeScene:
     """Links, held body, every tool and the obstacles, no ``process`` flag (every pair checked)."""
-    from .build import build_tool
-
     wp = cell.workpiece
     attached: list[AttachedBody] = []
     fixed: list[FixedBody] = []
@@ -395,8 +392,6 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
             T = flange * t.mount
         else:
             continue
-        from .build import build_tool
-
         mech = view.tool if tname == view.tool_spec.name else build_tool(t)
         tool_frames.append((tname, T))
         for line in _range_loci(t, mech):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,8 +22,9 @@ import pinocchio as pin
 from . import __version__
 from .build import Setup, build_setup
 from .errors import InputError, NotConvergedError
-from .fileio import atomic_write_text, json_ready
+from .fileio import atomic_write_text, json_ready, sha256_file
 from .integrator import IntegrationResult
+from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
 from .outputs import (
     clear_program_files,
     metrics_csv,
@@ -30,7 +32,9 @@ from .outputs import (
 )
 from .pathcheck import annotate_failures
 from .plan import plan
+from .programs import write_programs
 from .request import JobRequest  # re-exported: trajgen.job.JobRequest is the public name
+from .retime.approach import jerk_limited_move
 from .trajectory import JointTrajectory
 from .transfer import MAX_VIAS, TransferPlanner, TransferSettings
 from .verify import verify_job
@@ -60,8 +64,6 @@ def run_job(req: JobRequest) -> JobResult:
     """
     if not req.staged:
         return _run_job(req, Path(req.out))
-    from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
-
     stage = StagedFolder(Path(req.out))
     folder = stage.open()
     try:
@@ -190,8 +192,6 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     timings["retime"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
-    from .programs import write_programs
-
     formats = req.formats or setup.cell.output.formats
     if "csv" not in formats:
         formats = ["csv", *formats]
@@ -242,10 +242,6 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
 
 def _input_hashes(req: JobRequest) -> dict:
     """Name, location (relative to the job folder, so ``trajgen verify`` can reload it) and hash."""
-    import os
-
-    from .fileio import sha256_file
-
     out = {}
     for key, p in (("cell", req.cell), ("path", req.path)):
         p = Path(p)
@@ -427,8 +423,6 @@ def _assemble(
     obstacles; when it finds none, the job fails with a ``collision`` on the approach or
     retract instead of writing a program that would crash.
     """
-    from .retime.approach import jerk_limited_move
-
     r = setup.robot
     rate = setup.cell.output.rate_hz
     jmax = r.jerk if r.jerk is not None else 10.0 * r.acceleration

@@ -26,7 +26,7 @@ class Bound:
 
 # Physically plausible ranges of every number in a cell (a cell is at most a few metres, a
 # wheel at most a metre); they keep every derived size finite. One declaration per kind here,
-# the optimiser's settings in cell.OPTIMIZE_SETTINGS; docs/limits.md lists them.
+# the optimiser's settings in trajgen/settings.py; docs/limits.md lists them.
 MAX_LIST = 64  # numbers in one list (joint values, limits)
 POSITION_MM = Bound(-10_000.0, 10_000.0, "mm")  # any pose's xyz
 RPY_DEG = Bound(-360.0, 360.0, "°")  # any pose's rpy_deg

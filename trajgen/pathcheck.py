@@ -31,6 +31,7 @@ import trimesh
 from .cad.quality import frames, to_input_frame
 from .errors import InputError
 from .pathfile import PathData
+from .scene import load_mesh
 
 ON_MESH_TOL_MM = 1.0
 ON_MESH_SAMPLES = 200
@@ -103,8 +104,6 @@ def check_turn(path: PathData, robot_joints: int, max_joint_step_rad: float, pat
 
 def check_path_for_cell(path: PathData, cell, robot_joints: int, path_file: str | Path) -> None:
     """Both checks before a job: the turn bound, then (with ``workpiece.mesh``) the frame."""
-    from .scene import load_mesh
-
     check_turn(path, robot_joints, cell.optimize.max_joint_step, path_file)
     if cell.workpiece.mesh is not None:
         mesh = load_mesh(cell.workpiece.mesh, cell.file, "workpiece.mesh")

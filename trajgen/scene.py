@@ -79,6 +79,7 @@ import trimesh
 from .cell import MeshRef, ObstacleSpec
 from .errors import InputError
 from .robot import Robot
+from .selfcollision import AUTO_TOLERANCE, always_colliding
 
 __all__ = [
     "AttachedBody",
@@ -365,8 +366,6 @@ class CollisionScene:
 
     def _always_colliding(self) -> set[frozenset[int]]:
         """Link pairs always in contact by design (the automatic rule of :mod:`trajgen.selfcollision`)."""
-        from .selfcollision import AUTO_TOLERANCE, always_colliding
-
         robot = self.robot
         links = [k for k, b in enumerate(self._bodies) if b.kind == "link"]
         model = robot.model

@@ -44,7 +44,7 @@ from pathlib import Path
 
 from .. import __version__
 from .manifest import BatchJob
-from .runner import TMP_PREFIX, _describe_exit, failed_record
+from .worker import TMP_PREFIX, describe_exit, failed_record
 
 ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 CHILD_MARK = "trajgen-batch-dask-child"  # in the child's command line (tests find it by this)
@@ -332,7 +332,7 @@ def run_on_worker(job: BatchJob, folder: str, key: str, inputs: dict, timeout_s:
                 child.proc.wait(timeout=2)  # the pipe closed: its exit code follows
             code = child.proc.poll()
             child.kill()
-            msg = f"the worker process died ({_describe_exit(code)}) on Dask worker {_host()}"
+            msg = f"the worker process died ({describe_exit(code)}) on Dask worker {_host()}"
             return failed_record(Path(folder), job, key, inputs, "crash", msg, wall)
         if timeout_s is not None and wall > timeout_s:
             child.kill()

@@ -36,15 +36,16 @@ from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
 
 from .. import __version__
+from ..cell import load_cell
 from ..fileio import atomic_write_text, sha256_file
 from ..jobfolder import recover, swap_in
+from .dask_executor import ClusterError, DaskPool
 from .lock import FolderLock
 from .manifest import BatchJob, Manifest
 from .summary import write_summary
-from .worker import write_error_report
+from .worker import TMP_PREFIX, describe_exit, execute, failed_record
 
 RECORD = "batch.json"
-TMP_PREFIX = ".tmp-"
 OLD_PREFIX = ".old-"
 
 
@@ -99,8 +100,6 @@ def job_inputs(job: BatchJob, cache: dict | None = None, report_html: bool = Tru
 def _cell_files(file: Path) -> dict[str, Path] | None:
     """The files a cell references (URDF, workpiece, tool and obstacle meshes); None if it is bad."""
     try:
-        from ..cell import load_cell
-
         cell = load_cell(file)
     except Exception:  # a bad cell is its jobs' error, reported when they run
         return None
@@ -156,8 +155,6 @@ def run_batch(
     out = Path(out).absolute()
     pool = None
     if executor == "dask":
-        from .dask_executor import ClusterError, DaskPool
-
         if jobs is not None:
             raise ClusterError("-j/--jobs applies to the local executor; with dask the cluster's "
                                "worker threads set how many jobs run at once")
@@ -278,9 +275,6 @@ def _commit(out: Path, job: BatchJob, rec: dict) -> dict:
 def _worker_main(conn) -> None:
     """Worker loop: receive (job, folder, key, inputs), send back the record; None ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C goes to it
-    from .. import job as _preload  # noqa: F401  (pinocchio & co. before the first job's clock)
-    from .worker import execute
-
     busy = threading.Event()
     threading.Thread(target=_watch_parent, args=(conn, busy), daemon=True).start()
     while True:
@@ -406,7 +400,7 @@ class _Pool:
                     w.stop(kill=True)
                     w.dead, w.task = True, None
                     if dead:
-                        kind, msg = "crash", f"the worker process died ({_describe_exit(w.proc.exitcode)})"
+                        kind, msg = "crash", f"the worker process died ({describe_exit(w.proc.exitcode)})"
                     else:
                         kind = "timeout"
                         msg = f"the job exceeded the {self.timeout_s:g} s limit and was stopped"
@@ -420,19 +414,6 @@ class _Pool:
         return failed_record(self.out / f"{TMP_PREFIX}{job.id}", job, key, inputs, kind, msg, wall)
 
 
-def failed_record(tmp: Path, job: BatchJob, key: str, inputs: dict, kind: str, msg: str, wall: float) -> dict:
-    """The record (and ``tmp/report.json``, ``tmp`` emptied first) of a job whose worker died
-    or overran; ``wall``: the job's wall time so far (s)."""
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    write_error_report(tmp, job, kind, msg)
-    return {
-        "id": job.id, "key": key, "inputs": inputs, "tool_version": __version__, "status": "error",
-        "kind": kind, "message": msg, "metrics": {}, "wall_time_s": round(wall, 3),
-    }
-
-
 def _context():
     """``forkserver`` (POSIX): workers fork from a clean server process that has imported
     trajgen's job stack once, so a worker starts in milliseconds, without inheriting the
@@ -444,12 +425,3 @@ def _context():
     return mp.get_context("spawn")
 
 
-def _describe_exit(code: int | None) -> str:
-    if code is None:
-        return "no exit code"
-    if code < 0:
-        try:
-            return f"killed by signal {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"

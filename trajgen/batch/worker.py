@@ -10,14 +10,30 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import time
 import traceback
 from pathlib import Path
 
+import numpy as np
+import trimesh
+import yaml
+
 from .. import __version__
+from ..cad.grading import grade_mesh, grade_path
+from ..cad.meshio import load_shoe_mesh, transform_header
+from ..cad.quality import gate_derived
+from ..cad.raster import raster_path
+from ..cad.roughing import roughing_path
+from ..cell import read_yaml
 from ..errors import InputError
-from ..fileio import atomic_write_text, sha256_file
+from ..fileio import atomic_write_bytes, atomic_write_text, sha256_file
+from ..job import JobRequest, run_job
+from ..outputs import clear_program_files
+from ..pathfile import read_path, write_path
 from .manifest import BatchJob
+
+TMP_PREFIX = ".tmp-"  # a job's private folder in the batch folder, swapped in when it is done
 
 METRIC_KEYS = (
     "waypoints",
@@ -43,21 +59,10 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
     with ``size`` ≠ ``from_size`` the path is graded by
     :func:`trajgen.cad.grading.grade_path` (length and girth steps of the size system).
     """
-    from ..pathfile import read_path, write_path
-
     if job.mesh is None and (job.size is None or job.size == job.from_size):
         return job.path
     header: dict[str, str] = {}
     if job.mesh is not None:
-        import numpy as np
-        import trimesh
-
-        from ..cad.meshio import load_shoe_mesh, transform_header
-        from ..cad.quality import gate_derived
-        from ..cad.raster import raster_path
-        from ..cad.roughing import roughing_path
-        from ..fileio import atomic_write_bytes
-
         # the mesh is brought into the last frame (as by trajgen path); when that moved it, the
         # aligned mesh is the job's workpiece (ALIGNED_LAST, picked up by prepare_cell)
         mesh, info = load_shoe_mesh(job.mesh)
@@ -83,8 +88,6 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
         header["source_path"] = job.path.name
         header["source_path_sha256"] = sha256_file(job.path)
     if job.size is not None and job.size != job.from_size:
-        from ..cad.grading import grade_path
-
         src = str(job.mesh or job.path)
         path.header.update(header)
         path = grade_path(path, job.from_size, job.size, job.system, file=src)
@@ -110,9 +113,6 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     graded = job.size is not None and job.from_size is not None and job.size != job.from_size
     if job.last is None and not (job.grade_cell_mesh and graded):
         return job.cell
-    import yaml
-
-    from ..cell import read_yaml
 
     try:
         data = read_yaml(job.cell)  # bounded in size, depth and aliases (docs/limits.md)
@@ -147,11 +147,6 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
     if job.mesh is not None and job.last == job.mesh and (folder / ALIGNED_LAST).is_file():
         last = folder / ALIGNED_LAST  # the path was derived on the aligned mesh
     if job.size is not None and job.size != job.from_size:
-        import trimesh
-
-        from ..cad.grading import grade_mesh
-        from ..fileio import atomic_write_bytes
-
         try:
             mesh = trimesh.load(last, force="mesh")
         except Exception as exc:  # trimesh raises many kinds on a bad file
@@ -177,9 +172,6 @@ def prepare_cell(job: BatchJob, folder: Path) -> Path:
 
 def execute(job: BatchJob, folder: Path, key: str, inputs: dict) -> dict:
     """Run ``job`` into ``folder`` (emptied first) and return its record (never raises)."""
-    from ..job import JobRequest, run_job
-    from ..outputs import clear_program_files
-
     t0 = time.perf_counter()
     if folder.exists():
         shutil.rmtree(folder)
@@ -230,3 +222,27 @@ def _sha(p: Path) -> str | None:
         return sha256_file(p)
     except OSError:
         return None
+
+
+def failed_record(tmp: Path, job: BatchJob, key: str, inputs: dict, kind: str, msg: str, wall: float) -> dict:
+    """The record (and ``tmp/report.json``, ``tmp`` emptied first) of a job whose worker died
+    or overran; ``wall``: the job's wall time so far (s)."""
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    write_error_report(tmp, job, kind, msg)
+    return {
+        "id": job.id, "key": key, "inputs": inputs, "tool_version": __version__, "status": "error",
+        "kind": kind, "message": msg, "metrics": {}, "wall_time_s": round(wall, 3),
+    }
+
+
+def describe_exit(code: int | None) -> str:
+    if code is None:
+        return "no exit code"
+    if code < 0:
+        try:
+            return f"killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"

@@ -35,6 +35,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..pathfile import PathData
 from .grading import grading_basis
+from .quality import check_quality, path_quality
 from .roughing import FRAME_NOTE, ROBUST_NORMAL_MM, feather_edge
 from .surface import Surface, orthonormal_tangents, resample_closed, resample_open
 
@@ -214,8 +215,6 @@ def raster_path(
     args = (mesh, surface, region, spacing_mm, step_mm, tilt_tol_deg, speed_mm_s, file, feed)
     if derivation != "auto":
         return _raster(*args, robust=derivation == "robust")
-    from .quality import check_quality, path_quality
-
     plain = _raster(*args, robust=False)
     try:
         check_quality(path_quality(plain, False, mesh), "raster", file)

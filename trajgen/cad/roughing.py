@@ -38,6 +38,7 @@ from scipy.ndimage import gaussian_filter1d, median_filter
 from ..errors import InputError
 from ..pathfile import PathData
 from .grading import grading_basis
+from .quality import check_quality, path_quality
 from .surface import (
     FLAT_BOTTOM_MIN,
     SOLE_ANGLE_DEG,
@@ -355,8 +356,6 @@ def roughing_path(
     args = (mesh, surface, margin_mm, spacing_mm, start, normal_smoothing_mm, file, max_turn_deg)
     if derivation != "auto":
         return _derive(*args, robust=derivation == "robust")
-    from .quality import check_quality, path_quality
-
     plain = _derive(*args, robust=False)
     try:
         check_quality(path_quality(plain, True, mesh, roughing=True), "roughing", file)

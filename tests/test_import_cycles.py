@@ -1,0 +1,204 @@
+"""No import cycles in trajgen, and no imports of trajgen modules inside functions unless listed.
+
+The walk reads every module's source with :mod:`ast` (nothing is imported): module-level
+imports (class bodies included, ``if TYPE_CHECKING:`` blocks left out: they never run) make the
+import graph, which must have no cycle; imports inside functions hide cycles, so each of them must
+be in :data:`ALLOWED_IN_FUNCTION` with the reason it stays there. Importing ``trajgen.a.b`` also
+runs the package ``trajgen.a``: edges go to the parent packages too (not to the importing
+module's own packages, which are already being imported).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parent.parent / "trajgen"
+
+#: (module, imported trajgen module) → why the import stays inside a function. The entries
+#: marked "owned by …" are temporary: that helper removes the import, the lead removes the entry.
+ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
+    # the report package runs the integrator, the scene and the builder; the job and the cell check
+    # call the report: one knot, which the report/ restructuring unties
+    ("trajgen.cellcheck", "trajgen.report.view3d"): "owned by report/ (H1)",
+    ("trajgen.cellcheck", "trajgen.report.html"): "owned by report/ (H1)",
+    ("trajgen.cli.cell_cmd", "trajgen.cellcheck"): "owned by report/ (H1)",
+    ("trajgen.cli.report_cmd", "trajgen.report"): "owned by report/ (H1)",
+    ("trajgen.cli.report_cmd", "trajgen.report.index"): "owned by report/ (H1)",
+    ("trajgen.job", "trajgen.report.feasibility"): "owned by report/ (H1)",
+    ("trajgen.job", "trajgen.report.view3d"): "owned by report/ (H1)",
+    ("trajgen.job", "trajgen.report.playback"): "owned by report/ (H1)",
+    ("trajgen.job", "trajgen.report.html"): "owned by report/ (H1)",
+    ("trajgen.report.feasibility", "trajgen.errors"): "owned by report/ (H1)",
+    ("trajgen.report.feasibility", "trajgen.report.html"): "owned by report/ (H1)",
+    ("trajgen.report.html", "trajgen.report.playback"): "owned by report/ (H1)",
+    ("trajgen.report.html", "trajgen.report.feasibility"): "owned by report/ (H1)",
+    ("trajgen.report.html", "trajgen.report.view3d"): "owned by report/ (H1)",
+    ("trajgen.report.playback", "trajgen.build"): "owned by report/ (H1)",
+    ("trajgen.report.playback", "trajgen.scene"): "owned by report/ (H1)",
+    ("trajgen.report.playback", "trajgen.report.view3d"): "owned by report/ (H1)",
+    ("trajgen.report.view3d", "trajgen.build"): "owned by report/ (H1)",
+    ("trajgen.report.view3d", "trajgen.scene"): "owned by report/ (H1)",
+    ("trajgen.report.view3d", "trajgen.report.html"): "owned by report/ (H1)",
+    ("trajgen.report.view3d", "trajgen.integrator"): "owned by report/ (H1)",
+    # verify re-runs jobs (JobRequest, build_setup) and the job runs verify: job.py <-> verify.py
+    ("trajgen.job", "trajgen.verify"): "owned by verify (H2)",
+    ("trajgen.verify", "trajgen.build"): "owned by verify (H2)",
+    ("trajgen.verify", "trajgen.job"): "owned by verify (H2)",
+    ("trajgen.verify", "trajgen.cell"): "owned by verify (H2)",
+    ("trajgen.verify", "trajgen.retime.limits_check"): "owned by verify (H2)",
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PKG.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(PKG.rglob("*.py"))}
+
+
+def _is_package(mod: str) -> bool:
+    return MODULES[mod].name == "__init__.py"
+
+
+def _targets(mod: str, node: ast.Import | ast.ImportFrom) -> list[str]:
+    """The trajgen modules an import statement in ``mod`` loads (not ``mod``'s own packages, such as
+    ``from .. import __version__``: they are already being imported)."""
+    own = {".".join(mod.split(".")[:k]) for k in range(1, mod.count(".") + 2)}
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names if a.name.split(".")[0] == "trajgen" and a.name not in own]
+    if node.level:
+        base = mod.split(".") if _is_package(mod) else mod.split(".")[:-1]
+        base = base[: len(base) - (node.level - 1)]
+        prefix = ".".join(base + ([node.module] if node.module else []))
+    else:
+        prefix = node.module or ""
+    if prefix.split(".")[0] != "trajgen":
+        return []
+    out = [prefix]
+    out += [f"{prefix}.{a.name}" for a in node.names if f"{prefix}.{a.name}" in MODULES]
+    return [t for t in out if t not in own]
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _imports(mod: str) -> tuple[set[str], list[tuple[str, int]]]:
+    """(module-level targets, [(target, line)] of imports inside functions)."""
+    top: set[str] = set()
+    inner: list[tuple[str, int]] = []
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child.test):
+                for c in child.orelse:
+                    visit(ast.Module(body=[c], type_ignores=[]), in_function)
+                continue
+            if isinstance(child, ast.Import | ast.ImportFrom):
+                for t in _targets(mod, child):
+                    if in_function:
+                        inner.append((t, child.lineno))
+                    else:
+                        top.add(t)
+                continue
+            visit(child, in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda))
+
+    visit(ast.parse(MODULES[mod].read_text(encoding="utf-8")), False)
+    return top, inner
+
+
+def _graph() -> dict[str, set[str]]:
+    """Module → the modules its import runs (parent packages included, its own left out)."""
+    graph: dict[str, set[str]] = {}
+    for mod in MODULES:
+        own = {".".join(mod.split(".")[:k]) for k in range(1, len(mod.split(".")) + 1)}
+        edges: set[str] = set()
+        for t in _imports(mod)[0]:
+            parts = t.split(".")
+            edges |= {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
+        graph[mod] = {e for e in edges if e in MODULES and e not in own}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle per strongly connected component with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    comps: list[list[str]] = []
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                comps.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    return [_one_cycle(graph, c) for c in comps]
+
+
+def _one_cycle(graph: dict[str, set[str]], comp: list[str]) -> list[str]:
+    """A shortest cycle through the first module of a strongly connected component."""
+    start, inside = comp[0], set(comp)
+    paths = {start: [start]}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v] & inside):
+                if w == start:
+                    return paths[v] + [start]
+                if w not in paths:
+                    paths[w] = paths[v] + [w]
+                    nxt.append(w)
+        frontier = nxt
+    return comp
+
+
+def test_the_walk_sees_the_package():
+    """The walk finds the modules and their imports (a broken walk would pass everything)."""
+    assert {"trajgen.cell", "trajgen.build", "trajgen.objectives", "trajgen.tools.torus"} <= set(MODULES)
+    graph = _graph()
+    assert "trajgen.cell" in graph["trajgen.build"] and "trajgen.tools" in graph["trajgen.build"]
+    assert "trajgen.objectives" in graph["trajgen.integrator"]  # via trajgen.objectives.base
+    assert "trajgen.scene" not in graph["trajgen.objectives.clearance"]  # under TYPE_CHECKING only
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c", "a"]]
+
+
+def test_no_import_cycles():
+    cycles = _cycles(_graph())
+    assert not cycles, "import cycles: " + "; ".join(" → ".join(c) for c in cycles)
+
+
+def test_imports_inside_functions_are_listed():
+    found = {(mod, t): line for mod in MODULES for t, line in _imports(mod)[1]}
+    unlisted = sorted(f"{MODULES[m].relative_to(PKG.parent)}:{line} imports {t}"
+                      for (m, t), line in found.items() if (m, t) not in ALLOWED_IN_FUNCTION)
+    assert not unlisted, "imports inside functions (move them to the top, or list them with a reason):\n" + \
+        "\n".join(unlisted)
+    stale = sorted(f"{m} → {t}" for m, t in ALLOWED_IN_FUNCTION if (m, t) not in found)
+    assert not stale, "allow-list entries with no such import any more: " + ", ".join(stale)
