@@ -47,7 +47,7 @@ def test_when_no_start_converges_the_fewest_failures_are_kept(tmp_path):
     assert not any(r.converged for r in runs)
 
     def key(r):
-        failing = sum(f["count"] for f in r.failures)
+        failing = sum(f.count for f in r.failures)
         worst = max(max((m.criticality for m in rec.margins.values()), default=0.0) for rec in r.records)
         return failing, worst
 

@@ -59,7 +59,7 @@ def integrate(cell: Path, path: Path, objectives: list[str]):
 
 
 def kinds(result) -> set[str]:
-    return {f["kind"] for f in result.failures}
+    return {f.kind.value for f in result.failures}
 
 
 def test_joint_limit_objective_keeps_s3_inside(tmp_path):

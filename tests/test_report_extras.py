@@ -131,13 +131,13 @@ def test_not_converged_map_is_untracked_at_failing_waypoints(nc_job):
     assert job["status"] == "not_converged"
     result = job["result"]
     assert any(f["kind"] == "unreachable" for f in job["report"]["failures"])
-    assert any(f["kind"] == "unreachable" for f in result.failures)
+    assert any(f.kind == "unreachable" for f in result.failures)
 
     def waypoints(fails):
         return {w for f in fails if f["kind"] == "unreachable"
                 for w in range(f["waypoint"], f.get("last_waypoint", f["waypoint"]) + 1)}
 
-    failing = waypoints(result.failures)
+    failing = waypoints([f.to_report() for f in result.failures])
     assert failing == waypoints(job["report"]["failures"])  # the job's own failing stretch
     fmap = FeasibilityMap(job["out"] / FEASIBILITY_FILE)
     assert failing <= set(fmap.index.tolist())

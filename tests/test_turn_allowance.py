@@ -43,10 +43,10 @@ def test_the_discontinuity_check_allows_the_surface_turn(tmp_path):
     rec = WaypointRecord(index=5, s_mm=0.0, q=q, position_error=0.0, orientation_error=0.0, iterations=1,
                          margins={}, active="", relaxed=False)
     integ.turn_allowance = np.zeros(len(setup.poses))
-    (f,) = [x for x in integ.waypoint_failures(rec, q_prev, q) if x["kind"] == "discontinuity"]
-    assert f["threshold"] == 5.0 and abs(f["value"] - 9.0) < 1e-9
+    (f,) = [x for x in integ.waypoint_failures(rec, q_prev, q) if x.kind == "discontinuity"]
+    assert f.to_report()["threshold"] == 5.0 and abs(f.value - math.radians(9.0)) < 1e-12  # SI; degrees when written
     integ.turn_allowance[5] = math.radians(2 * 2.5)  # a normal turning 2.5° there
-    assert not [x for x in integ.waypoint_failures(rec, q_prev, q) if x["kind"] == "discontinuity"]
+    assert not [x for x in integ.waypoint_failures(rec, q_prev, q) if x.kind == "discontinuity"]
     q[3] += math.radians(2.0)  # 11° > 5° + 5°
-    (g,) = [x for x in integ.waypoint_failures(rec, q_prev, q) if x["kind"] == "discontinuity"]
-    assert abs(g["threshold"] - 10.0) < 1e-9
+    (g,) = [x for x in integ.waypoint_failures(rec, q_prev, q) if x.kind == "discontinuity"]
+    assert abs(g.threshold - math.radians(10.0)) < 1e-12

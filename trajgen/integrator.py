@@ -43,12 +43,11 @@ import pinocchio as pin
 
 from . import nullspace as ns
 from .contact import ContactTask, TaskEvaluation
+from .failures import Failure, FailureKind, Quantity, merge_failures
 from .objectives.base import Objective, ObjectiveValue, StepContext
 from .settings import STEP_ANGLE, choice, si_default, trust_region
 
-FAILURE_KINDS = (
-    "unreachable", "joint_limit", "collision", "singularity", "discontinuity", "tolerance", "infeasible",
-)
+FAILURE_KINDS = tuple(k.value for k in FailureKind)
 
 _LLT_OK = eigenpy.ComputationInfo.Success
 
@@ -114,7 +113,7 @@ class WaypointRecord:
 class IntegrationResult:
     q: np.ndarray  # (m, n + n_v) configuration at each waypoint
     records: list[WaypointRecord]
-    failures: list[dict]
+    failures: list[Failure]
     steps: int
     seconds: float
     seed_q: np.ndarray
@@ -555,7 +554,7 @@ class NullSpaceIntegrator:
             for run in runs:
                 run.advance(stop_at_failure=False)
                 res = run.result()
-                failing = sum(f.get("count", 1) for f in res.failures)
+                failing = sum(f.count for f in res.failures)
                 worst = max(
                     (max((m.criticality for m in r.margins.values()), default=0.0) for r in res.records),
                     default=0.0,
@@ -683,45 +682,41 @@ class NullSpaceIntegrator:
         return self._stamped(res, t0, steps0)
 
     # -- convergence checks (DESIGN.md §3) -----------------------------------------------
-    def classify(self, records: list[WaypointRecord], Q: np.ndarray) -> list[dict]:
+    def classify(self, records: list[WaypointRecord], Q: np.ndarray) -> list[Failure]:
         """Failures per waypoint, merged into stretches of the same kind and culprit."""
-        raw: list[dict] = []
+        raw: list[Failure] = []
         for i, r in enumerate(records):
             raw += self.waypoint_failures(r, Q[i - 1] if i else None, Q[i])
         return merge_failures(raw)
 
-    def waypoint_failures(self, r: WaypointRecord, q_prev: np.ndarray | None, q: np.ndarray) -> list[dict]:
-        """The convergence checks of DESIGN.md §3 at one waypoint (q_prev: the waypoint before)."""
+    def waypoint_failures(self, r: WaypointRecord, q_prev: np.ndarray | None, q: np.ndarray) -> list[Failure]:
+        """The convergence checks of DESIGN.md §3 at one waypoint (q_prev: the waypoint before); SI."""
         st = self.settings
-        raw: list[dict] = []
+        raw: list[Failure] = []
         n = self.n
+        K, Q = FailureKind, Quantity
         ang = r.orientation_error if not r.relaxed else None
         if r.position_error > st.tol_position or (ang is not None and ang > st.tol_orientation):
             far = r.position_error > 1e-3 or (ang is not None and ang > math.radians(1.0))
             if r.position_error > st.tol_position:
-                val, thr, unit = r.position_error * 1e3, st.tol_position * 1e3, "mm"
+                val, thr, qty = r.position_error, st.tol_position, Q.LENGTH
             else:
-                val, thr, unit = math.degrees(ang), math.degrees(st.tol_orientation), "deg"
-            raw.append(self._failure(r, "unreachable" if far else "tolerance", val, thr, unit, ""))
+                val, thr, qty = ang, st.tol_orientation, Q.ANGLE
+            raw.append(self._failure(r, K.UNREACHABLE if far else K.TOLERANCE, val, thr, qty, ""))
         if r.relaxed and r.tilt_error > st.relax_tolerance + 1e-9:
-            raw.append(
-                self._failure(
-                    r, "tolerance", math.degrees(r.tilt_error), math.degrees(st.relax_tolerance), "deg", "tilt",
-                )
-            )
+            raw.append(self._failure(r, K.TOLERANCE, r.tilt_error, st.relax_tolerance, Q.ANGLE, "tilt"))
         jl = r.margins.get("joint_limits")
         if jl is not None and jl.margin < 0.0:
             j = jl.where
             is_virtual = j in self.task.tool.joint_names
-            unit = "m" if is_virtual and self._prismatic(j) else "deg"
-            val = jl.margin if unit == "m" else math.degrees(jl.margin)
-            raw.append(self._failure(r, "joint_limit", val, 0.0, unit, j))
+            qty = Q.JOINT_LENGTH if is_virtual and self._prismatic(j) else Q.ANGLE
+            raw.append(self._failure(r, K.JOINT_LIMIT, jl.margin, 0.0, qty, j))
         cl = r.margins.get("clearance")
         if cl is not None and cl.margin < st.clearance_min:
-            raw.append(self._failure(r, "collision", cl.margin * 1e3, st.clearance_min * 1e3, "mm", cl.where))
+            raw.append(self._failure(r, K.COLLISION, cl.margin, st.clearance_min, Q.LENGTH, cl.where))
         sg = r.margins.get("singularity")
         if sg is not None and sg.margin < st.manipulability_min:
-            raw.append(self._failure(r, "singularity", sg.margin, st.manipulability_min, "", sg.where))
+            raw.append(self._failure(r, K.SINGULARITY, sg.margin, st.manipulability_min, Q.NUMBER, sg.where))
         if q_prev is not None:
             d = np.abs(q[:n] - q_prev[:n])
             j = int(np.argmax(d))
@@ -729,12 +724,8 @@ class NullSpaceIntegrator:
             if self.turn_allowance is not None and r.index < len(self.turn_allowance):
                 allowed += float(self.turn_allowance[r.index])
             if d[j] > allowed:
-                raw.append(
-                    self._failure(
-                        r, "discontinuity", math.degrees(d[j]), math.degrees(allowed),
-                        "deg", self.task.robot.joint_names[j],
-                    )
-                )
+                raw.append(self._failure(r, K.DISCONTINUITY, float(d[j]), allowed, Q.ANGLE,
+                                         self.task.robot.joint_names[j]))
         return raw
 
     def _prismatic(self, name: str) -> bool:
@@ -742,16 +733,9 @@ class NullSpaceIntegrator:
         return bool(tool.prismatic[list(tool.joint_names).index(name)])
 
     @staticmethod
-    def _failure(r: WaypointRecord, kind: str, value: float, threshold: float, unit: str, where: str) -> dict:
-        return {
-            "waypoint": r.index,
-            "s_mm": round(r.s_mm, 3),
-            "kind": kind,
-            "value": value,
-            "threshold": threshold,
-            "unit": unit,
-            "where": where,
-        }
+    def _failure(r: WaypointRecord, kind: FailureKind, value: float, threshold: float, quantity: Quantity,
+                 where: str) -> Failure:
+        return Failure(kind, r.index, round(r.s_mm, 3), value, threshold, quantity, where)
 
 
 class _PathRun:
@@ -779,7 +763,7 @@ class _PathRun:
         self.records: list[WaypointRecord] = []
         self.adaptations: list[dict] = []
         self.Q = np.zeros((len(poses), integ.dof))
-        self.raw: list[dict] = []
+        self.raw: list[Failure] = []
         self.next = 0  # the next waypoint to integrate
 
     @property
@@ -871,14 +855,14 @@ class _PathRun:
         else:
             self.q, self.relaxed = self.Q[b - 1].copy(), self.records[b - 1].relaxed
         self.records = self.records[:b]
-        self.raw = [f for f in self.raw if f["waypoint"] < b]
+        self.raw = [f for f in self.raw if f.waypoint < b]
         self.adaptations = [a for a in self.adaptations if a["waypoint"] < b]
         self.Q[b:] = 0.0
         self.next = b
 
     def failing_from(self, waypoint: int) -> bool:
         """Does a waypoint at or after ``waypoint`` fail?"""
-        return any(f["waypoint"] >= waypoint for f in self.raw)
+        return any(f.waypoint >= waypoint for f in self.raw)
 
     def result(self) -> IntegrationResult:
         """The run so far (the whole path once :attr:`finished`)."""
@@ -891,36 +875,3 @@ class _PathRun:
             seed_q=self.seed_q,
             adaptations=list(self.adaptations),
         )
-
-
-def merge_failures(raw: list[dict]) -> list[dict]:
-    """Merge consecutive waypoints that fail the same way into one stretch.
-
-    Each stretch keeps its first waypoint (``waypoint``, ``s_mm``), its last
-    (``last_waypoint``, ``last_s_mm``), the worst value and the culprit (``where``).
-    """
-    out: list[dict] = []
-    open_: dict[tuple[str, str], dict] = {}
-    worse_is_larger = {"unreachable", "tolerance", "discontinuity"}
-    for f in sorted(raw, key=lambda f: (f["waypoint"], f["kind"])):
-        key = (f["kind"], f["where"])
-        cur = open_.get(key)
-        if cur is not None and cur["last_waypoint"] == f["waypoint"] - 1:
-            cur["last_waypoint"] = f["waypoint"]
-            cur["last_s_mm"] = f["s_mm"]
-            if (f["kind"] in worse_is_larger) == (f["value"] > cur["value"]):
-                cur["value"] = f["value"]
-                cur["worst_waypoint"] = f["waypoint"]
-            cur["count"] += 1
-        else:
-            cur = dict(f)
-            cur["last_waypoint"] = f["waypoint"]
-            cur["last_s_mm"] = f["s_mm"]
-            cur["worst_waypoint"] = f["waypoint"]
-            cur["count"] = 1
-            open_[key] = cur
-            out.append(cur)
-    for f in out:
-        for k in ("value", "threshold"):
-            f[k] = round(float(f[k]), 6)
-    return out

@@ -22,6 +22,7 @@ import pinocchio as pin
 from . import __version__
 from .build import Setup, build_setup
 from .errors import InputError, NotConvergedError
+from .failures import report_failures
 from .fileio import atomic_write_text, json_ready, sha256_file
 from .integrator import IntegrationResult
 from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
@@ -156,11 +157,12 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     if req.feasibility_map == "always":
         diagnostics(failed=False)
 
-    def not_converged(failures: list[dict]) -> JobResult:
-        """Report the failures, keep the diagnostics, leave no program."""
+    def not_converged(failures: list) -> JobResult:
+        """Report the failures (converted to report.json's mm and degrees), keep the diagnostics,
+        leave no program."""
         diagnostics(failed=True)
         report["status"] = "not_converged"
-        report["failures"] = annotate_failures(setup.path, failures)
+        report["failures"] = annotate_failures(setup.path, report_failures(failures))
         atomic_write_text(out / "metrics.csv", metrics_text)
         _finish_failed(out, report, keep_metrics=True, req=req)
         timings["total"] = time.perf_counter() - t0

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .corridor import Corridor, search_corridor
-from .integrator import IntegrationResult, WaypointRecord, merge_failures
+from .failures import Failure, merge_failures
+from .integrator import IntegrationResult, WaypointRecord
 
 #: Criticalities at which the objectives take over from the corridor, tried in turn when
 #: following fails (1: only at their thresholds; lower: earlier, with more margin).
@@ -56,7 +57,7 @@ class PlanOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
-    def failures(self) -> list[dict]:
+    def failures(self) -> list[Failure]:
         if self.diagnosis == "infeasible" and self.corridor is not None:
             return self.corridor.failures
         return self.result.failures
@@ -232,6 +233,6 @@ def interpolated_home(integ, setup) -> IntegrationResult:
 
 def _fewer_failures(a: IntegrationResult, b: IntegrationResult) -> bool:
     """Is run a better diagnosis than run b (fewer failing waypoints)?"""
-    fa = sum(f.get("count", 1) for f in a.failures)
-    fb = sum(f.get("count", 1) for f in b.failures)
+    fa = sum(f.count for f in a.failures)
+    fb = sum(f.count for f in b.failures)
     return fa < fb

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from ..failures import Failure, FailureKind, Quantity
 from ..objectives.base import StepContext
 from .graph import Layer, Solution, best_sequence, layer_edges
 
@@ -82,7 +83,7 @@ class Corridor:
     waypoints: list[int]
     s_mm: np.ndarray
     q: np.ndarray | None
-    failures: list[dict]
+    failures: list[Failure]
     stats: dict = field(default_factory=dict)
     margins: list[dict] = field(default_factory=list)  # per layer of the corridor: worst margins
 
@@ -260,7 +261,8 @@ class CorridorSearch:
             smp.hard = True
             smp.cost = math.inf
             ev = self.task.evaluate(smp.q, P)
-            smp.worst = (1e9, "unreachable", "", ev.position_error * 1e3, integ.settings.tol_position * 1e3, "mm")
+            smp.worst = (1e9, FailureKind.UNREACHABLE, "", ev.position_error, integ.settings.tol_position,
+                         Quantity.LENGTH)
             return
         q = smp.q
         n = self.n
@@ -274,7 +276,7 @@ class CorridorSearch:
         if m[j] < 0.0:
             bad = True
             name = rob.joint_names[j]
-            worst = (-float(m[j]) / math.radians(10.0), "joint_limit", name, math.degrees(m[j]), 0.0, "deg")
+            worst = (-float(m[j]) / math.radians(10.0), FailureKind.JOINT_LIMIT, name, float(m[j]), 0.0, Quantity.ANGLE)
         if self.joint_limits is not None:
             ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
             crit += self.joint_limits.evaluate(ctx).criticality ** 2
@@ -293,7 +295,7 @@ class CorridorSearch:
                 b = (v.threshold - v.margin) / max(v.threshold, 1e-12)
                 bad = True
                 if worst is None or b > worst[0]:
-                    worst = (b, "singularity", v.where, v.margin, v.threshold, "")
+                    worst = (b, FailureKind.SINGULARITY, v.where, v.margin, v.threshold, Quantity.NUMBER)
         if with_clearance and self.clearance is not None:
             self.fcl_checks += 1
             ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
@@ -305,7 +307,8 @@ class CorridorSearch:
                 b = (integ.settings.clearance_min - v.margin) / 0.01
                 bad = True
                 if worst is None or b > worst[0]:
-                    worst = (b, "collision", v.where, v.margin * 1e3, integ.settings.clearance_min * 1e3, "mm")
+                    worst = (b, FailureKind.COLLISION, v.where, v.margin, integ.settings.clearance_min,
+                             Quantity.LENGTH)
         elif self.clearance is None:
             smp.checked = True
         smp.hard = bad
@@ -620,7 +623,7 @@ class CorridorSearch:
             return None
         return [*left, (m, q), *right]
 
-    def _diagnose(self, samples, wps, poses, s_mm, E) -> list[dict]:
+    def _diagnose(self, samples, wps, poses, s_mm, E) -> list[Failure]:
         """``infeasible`` failures: layers without a sample within the limits, or the break in the chain."""
         # every sample's clearance is needed for an honest "best margin reached"
         for li, row in enumerate(samples):
@@ -628,7 +631,7 @@ class CorridorSearch:
                 if not smp.checked and not smp.hard:
                     self._margins(smp, poses[wps[li]], with_clearance=True)
         dead = [li for li, row in enumerate(samples) if not any(math.isfinite(s.cost) for s in row)]
-        out: list[dict] = []
+        out: list[Failure] = []
         stretches: list[tuple[int, int]] = []
         for li in dead:
             if stretches and stretches[-1][1] == li - 1:
@@ -640,7 +643,7 @@ class CorridorSearch:
             best = min(cand, key=lambda s: s.worst[0]) if cand else None
             first = wps[a - 1] + 1 if a > 0 else 0
             last = wps[b + 1] - 1 if b + 1 < len(wps) else wps[b]
-            kind, where, value, thr, unit = ("unreachable", "", 0.0, 0.0, "")
+            kind, where, value, thr, unit = (FailureKind.UNREACHABLE, "", 0.0, 0.0, Quantity.NUMBER)
             if best is not None:
                 _, kind, where, value, thr, unit = best.worst
             out.append(_infeasible(first, last, wps[a], s_mm, kind, where, value, thr, unit))
@@ -655,29 +658,20 @@ class CorridorSearch:
                         for i in range(wps[a], wps[b])), default=0.0)
             mjs = self.integ.settings.max_joint_step
             if turn > mjs:
-                where, value, thr, unit = "path turn", math.degrees(turn), math.degrees(mjs), "deg"
+                where, value, thr, unit = "path turn", turn, mjs, Quantity.ANGLE
             else:
-                where, value, thr, unit = "posture change", 0.0, 0.0, ""
-            out.append(_infeasible(wps[a], wps[b], wps[a], s_mm, "discontinuity", where, value, thr, unit))
+                where, value, thr, unit = "posture change", 0.0, 0.0, Quantity.NUMBER
+            out.append(_infeasible(wps[a], wps[b], wps[a], s_mm, FailureKind.DISCONTINUITY, where, value, thr, unit))
         return out
 
 
-def _infeasible(first, last, at, s_mm, kind, where, value, thr, unit) -> dict:
-    """One ``infeasible`` failure over waypoints first..last, with the limiting constraint."""
-    return {
-        "waypoint": int(first),
-        "s_mm": round(float(s_mm[first]), 3),
-        "last_waypoint": int(last),
-        "last_s_mm": round(float(s_mm[last]), 3),
-        "worst_waypoint": int(at),
-        "kind": "infeasible",
-        "value": round(float(value), 6),
-        "threshold": round(float(thr), 6),
-        "unit": unit,
-        "where": where,
-        "limiting": kind,
-        "count": int(last - first + 1),
-    }
+def _infeasible(first, last, at, s_mm, kind, where, value, thr, quantity) -> Failure:
+    """One ``infeasible`` failure over waypoints first..last, with the limiting constraint (SI)."""
+    return Failure(
+        FailureKind.INFEASIBLE, int(first), round(float(s_mm[first]), 3), float(value), float(thr), quantity, where,
+        last_waypoint=int(last), last_s_mm=round(float(s_mm[last]), 3), worst_waypoint=int(at),
+        count=int(last - first + 1), limiting=kind,
+    )
 
 
 def nearest_turn(q: np.ndarray, ref: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
