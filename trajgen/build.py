@@ -87,10 +87,23 @@ def check_formats(cell: Cell, formats: list[str] | None) -> None:
                          file, key=key)
 
 
+def check_overrides(req) -> None:
+    """The request's overrides of the cell's optimiser settings are known names (the cell's own
+    are checked when it is loaded): ``objectives`` by the registry, ``strategy`` and
+    ``global_search`` by their declarations (trajgen.settings)."""
+    if req.objectives is not None and (problem := objective_problem(list(req.objectives))):
+        raise InputError(problem, None, key="objectives")
+    for key in ("strategy", "global_search"):
+        value, known = getattr(req, key, None), choice(key).choices
+        if value and value not in known:
+            raise InputError(f"unknown {key} {value!r}; expected one of {list(known)}", None, key=key)
+
+
 def build_setup(req) -> Setup:
     """Load and check everything a job needs (``req`` is a :class:`trajgen.job.JobRequest`)."""
     cell = load_cell(req.cell)
     check_formats(cell, getattr(req, "formats", None))
+    check_overrides(req)
     path = read_path(req.path)
     tool_name = req.tool or cell.process.tool
     if tool_name not in cell.tools:
@@ -122,8 +135,6 @@ def build_setup(req) -> Setup:
         task = ContactTask(robot, tool, "tool", spec.mount, cell.workpiece.pose, spec.feed_angle, spec.tilt)
     opt = cell.optimize
     wanted = req.objectives if req.objectives is not None else opt.objectives
-    if req.objectives is not None and (problem := objective_problem(list(req.objectives))):
-        raise InputError(problem, None, key="objectives")  # the API's JobRequest (the cell's are checked)
     extra_inputs: dict = {}
     scene = build_scene(cell, spec, tool, robot, opt)
     if scene is not None:
@@ -139,10 +150,6 @@ def build_setup(req) -> Setup:
     tilt_tol = spec.tilt_tolerance
     if path.tilt_tol_deg is not None:
         tilt_tol = math.radians(float(np.min(path.tilt_tol_deg)))
-    for key in ("strategy", "global_search"):  # the request's overrides (the cell's are checked)
-        value, known = getattr(req, key, None), choice(key).choices
-        if value and value not in known:
-            raise InputError(f"unknown {key} {value!r}; expected one of {list(known)}", None, key=key)
     fields = integrator_fields(opt)  # the settings declared for the integrator (trajgen.settings)
     if req.strategy:
         fields["strategy"] = req.strategy
