@@ -18,8 +18,9 @@ PKG = Path(__file__).resolve().parent.parent / "trajgen"
 #: (module, imported trajgen module) → why the import stays inside a function. The entries
 #: marked "owned by …" are temporary: that helper removes the import, the lead removes the entry.
 ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
-    # the report package runs the integrator, the scene and the builder; the job and the cell check
-    # call the report: one knot, which the report/ restructuring unties
+    # owned by report/ (H1) — temporary, the lead removes these entries after merging H1's branch.
+    # The report package runs the integrator, the scene and the builder; the job and the cell check
+    # call the report: one knot, which the report/ restructuring unties.
     ("trajgen.cellcheck", "trajgen.report.view3d"): "owned by report/ (H1)",
     ("trajgen.cellcheck", "trajgen.report.html"): "owned by report/ (H1)",
     ("trajgen.cli.cell_cmd", "trajgen.cellcheck"): "owned by report/ (H1)",
@@ -41,7 +42,8 @@ ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
     ("trajgen.report.view3d", "trajgen.scene"): "owned by report/ (H1)",
     ("trajgen.report.view3d", "trajgen.report.html"): "owned by report/ (H1)",
     ("trajgen.report.view3d", "trajgen.integrator"): "owned by report/ (H1)",
-    # verify re-runs jobs (JobRequest, build_setup) and the job runs verify: job.py <-> verify.py
+    # owned by verify (H2) — temporary, the lead removes these entries after merging H2's branch.
+    # verify re-runs jobs (JobRequest, build_setup) and the job runs verify: job.py <-> verify.py.
     ("trajgen.job", "trajgen.verify"): "owned by verify (H2)",
     ("trajgen.verify", "trajgen.build"): "owned by verify (H2)",
     ("trajgen.verify", "trajgen.job"): "owned by verify (H2)",
