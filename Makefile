@@ -19,14 +19,14 @@ demo: $(STAMP)
 	$(BIN)/trajgen run cells/abb_finishing.yaml cad_samples/reference_last/cream.csv --tool brush --out out/demo_finishing
 
 test: $(STAMP)
-	$(BIN)/ruff check trajgen tests bench scripts
+	$(BIN)/ruff check trajgen tests bench scripts examples
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check trajgen tests bench scripts
+	$(BIN)/ruff check trajgen tests bench scripts examples
 
 samples: $(STAMP)
 	$(BIN)/python scripts/make_cad_samples.py
