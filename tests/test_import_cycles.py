@@ -31,6 +31,7 @@ ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
     ("trajgen.job", "trajgen.report.playback"): "owned by report/ (H1)",
     ("trajgen.job", "trajgen.report.html"): "owned by report/ (H1)",
     ("trajgen.report.feasibility", "trajgen.errors"): "owned by report/ (H1)",
+    ("trajgen.report.feasibility", "trajgen.jobreader"): "owned by report/ (H1)",
     ("trajgen.report.feasibility", "trajgen.report.html"): "owned by report/ (H1)",
     ("trajgen.report.html", "trajgen.report.playback"): "owned by report/ (H1)",
     ("trajgen.report.html", "trajgen.report.feasibility"): "owned by report/ (H1)",
@@ -42,13 +43,6 @@ ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
     ("trajgen.report.view3d", "trajgen.scene"): "owned by report/ (H1)",
     ("trajgen.report.view3d", "trajgen.report.html"): "owned by report/ (H1)",
     ("trajgen.report.view3d", "trajgen.integrator"): "owned by report/ (H1)",
-    # owned by verify (H2) — temporary, the lead removes these entries after merging H2's branch.
-    # verify re-runs jobs (JobRequest, build_setup) and the job runs verify: job.py <-> verify.py.
-    ("trajgen.job", "trajgen.verify"): "owned by verify (H2)",
-    ("trajgen.verify", "trajgen.build"): "owned by verify (H2)",
-    ("trajgen.verify", "trajgen.job"): "owned by verify (H2)",
-    ("trajgen.verify", "trajgen.cell"): "owned by verify (H2)",
-    ("trajgen.verify", "trajgen.retime.limits_check"): "owned by verify (H2)",
 }
 
 
