@@ -17,7 +17,7 @@ from trajgen.errors import InputError
 from trajgen.integrator import IntegratorSettings
 from trajgen.job import JobRequest
 from trajgen.objectives import OBJECTIVES
-from trajgen.settings import CHOICES, OPTIMIZE_SETTINGS, TOLERANCE_SETTINGS, trust_region
+from trajgen.settings import CHOICES, OPTIMIZE_SETTINGS, TOLERANCE_SETTINGS, trust_bounds
 from trajgen.tools import TOOL_TYPES
 
 from .conftest import CELLS, head_of_path, write_cell_variant
@@ -53,7 +53,7 @@ def test_cell_values_reach_the_integrator(tmp_path, roughing_cell, roughing_path
     assert st.manipulability_min == 0.02 and st.strategy == "weighted" and st.correction_null_steps == "sub_steps"
     assert st.tol_position == pytest.approx(5e-5) and st.tol_orientation == pytest.approx(np.radians(0.2))
     # the trust region: one declaration for the builder and the integrator's fallback
-    step, null = trust_region(s.robot.n, s.tool.prismatic)
+    step, null = trust_bounds(s.robot.n, s.tool.prismatic)
     assert np.array_equal(s.integrator.max_step, step) and np.array_equal(s.integrator.max_null, null)
     fallback = type(s.integrator)(s.task, [], [], s.integrator.Hv, IntegratorSettings())
     assert np.array_equal(fallback.max_step, step) and np.array_equal(fallback.max_null, null)

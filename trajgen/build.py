@@ -27,7 +27,7 @@ from .programs import WRITERS
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
 from .selfcollision import cell_disabled_links
-from .settings import choice, integrator_fields, trust_region
+from .settings import choice, integrator_fields, trust_bounds
 from .tools import TOOL_TYPES, PointTool, VirtualMechanism
 from .transfer import MAX_VIAS
 
@@ -146,7 +146,7 @@ def build_setup(req) -> Setup:
     monitors = list(available.values())
     objectives = [available[o] for o in wanted if o in available]  # clearance needs a scene
 
-    max_step, max_null = trust_region(robot.n, tool.prismatic)  # per step (trajgen.settings)
+    max_step, max_null = trust_bounds(robot.n, tool.prismatic)  # per step (trajgen.settings)
     tilt_tol = spec.tilt_tolerance
     if path.tilt_tol_deg is not None:
         tilt_tol = math.radians(float(np.min(path.tilt_tol_deg)))

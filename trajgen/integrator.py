@@ -45,7 +45,7 @@ from . import nullspace as ns
 from .contact import ContactTask, TaskEvaluation
 from .failures import Failure, FailureKind, Quantity, merge_failures
 from .objectives.base import Objective, ObjectiveValue, StepContext
-from .settings import STEP_ANGLE, choice, si_default, trust_region
+from .settings import STEP_ANGLE, choice, si_default, trust_bounds
 
 FAILURE_KINDS = tuple(k.value for k in FailureKind)
 
@@ -78,7 +78,7 @@ class IntegratorSettings:
     # which closed-loop corrections at a waypoint take the full null step: "all", or "sub_steps"
     # (as many as there were sub-steps to the waypoint; later ones only past a threshold)
     correction_null_steps: str = choice("correction_null_steps").default
-    max_step: np.ndarray | None = None  # per-joint trust region (rad or m) per step (None: settings.trust_region)
+    max_step: np.ndarray | None = None  # per-joint trust region (rad or m) per step (None: settings.trust_bounds)
     max_null_step: np.ndarray | None = None  # per-joint null-space step (rad or m)
     max_iterations: int = int(si_default("max_iterations"))  # closed-loop corrections per waypoint
     seed_iterations: int = 3000  # closed-loop iterations from home to the first waypoint
@@ -185,7 +185,7 @@ class NullSpaceIntegrator:
         self._H = np.zeros((self.dof, self.dof))
         self._H[self.n :, self.n :] = np.diag(self.Hv) if self.nv else np.zeros((0, 0))
         st = settings
-        default_step, default_null = trust_region(self.n, task.tool.prismatic)
+        default_step, default_null = trust_bounds(self.n, task.tool.prismatic)
         self.max_step = default_step if st.max_step is None else np.asarray(st.max_step)
         self.max_null = default_null if st.max_null_step is None else np.asarray(st.max_null_step)
         self._max_step_l = self.max_step.tolist()

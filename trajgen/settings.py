@@ -8,7 +8,7 @@ and ``trajgen.integrator.IntegratorSettings`` take their defaults from them, ``b
 the ones marked ``integrator`` into the integrator's settings, and the CLI's overrides take their
 choices from them. A new setting is one line here (plus its use).
 
-The per-step trust region, which no cell sets, is declared here too (:func:`trust_region`).
+The per-step trust region, which no cell sets, is declared here too (:func:`trust_bounds`).
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ TRUST_NULL_VIRTUAL = (math.radians(1.0), 0.001)
 STEP_ANGLE = math.radians(2.0)
 
 
-def trust_region(n: int, prismatic) -> tuple[np.ndarray, np.ndarray]:
+def trust_bounds(n: int, prismatic) -> tuple[np.ndarray, np.ndarray]:
     """(max step, max null step) per joint for ``n`` robot joints and virtual joints whose
     ``prismatic`` flags are given (rad for angles, m for lengths)."""
     import numpy as np  # here only: the CLI reads the declarations at start-up (tests/test_cli_startup.py)
