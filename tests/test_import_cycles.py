@@ -3,7 +3,8 @@
 The walk reads every module's source with :mod:`ast` (nothing is imported): module-level
 imports (class bodies included, ``if TYPE_CHECKING:`` blocks left out: they never run) make the
 import graph, which must have no cycle; imports inside functions hide cycles, so each of them must
-be in :data:`ALLOWED_IN_FUNCTION` with the reason it stays there. Importing ``trajgen.a.b`` also
+be in :data:`ALLOWED_IN_FUNCTION` (or a package of :data:`ALLOWED_PACKAGES`) with the reason it
+stays there. Importing ``trajgen.a.b`` also
 runs the package ``trajgen.a``: edges go to the parent packages too (not to the importing
 module's own packages, which are already being imported).
 """
@@ -15,34 +16,27 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "trajgen"
 
-#: (module, imported trajgen module) → why the import stays inside a function. The entries
-#: marked "owned by …" are temporary: that helper removes the import, the lead removes the entry.
+_REPORT_ONLY = "matplotlib/trimesh, only for a report or a failed job's map and views (report_html, --map)"
+_DRAW_ONLY = ("pinocchio/trimesh/fcl for the model's bodies: trajgen report, which only draws, loads none "
+              "(tests/test_report_imports.py)")
+
+#: (module, imported trajgen module) → why the import stays inside a function: each is an optional
+#: heavy dependency of one use, kept out of the other commands' start-up.
 ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
-    # owned by report/ (H1) — temporary, the lead removes these entries after merging H1's branch.
-    # The report package runs the integrator, the scene and the builder; the job and the cell check
-    # call the report: one knot, which the report/ restructuring unties.
-    ("trajgen.cellcheck", "trajgen.report.view3d"): "owned by report/ (H1)",
-    ("trajgen.cellcheck", "trajgen.report.html"): "owned by report/ (H1)",
-    ("trajgen.cli.cell_cmd", "trajgen.cellcheck"): "owned by report/ (H1)",
-    ("trajgen.cli.report_cmd", "trajgen.report"): "owned by report/ (H1)",
-    ("trajgen.cli.report_cmd", "trajgen.report.index"): "owned by report/ (H1)",
-    ("trajgen.job", "trajgen.report.feasibility"): "owned by report/ (H1)",
-    ("trajgen.job", "trajgen.report.view3d"): "owned by report/ (H1)",
-    ("trajgen.job", "trajgen.report.playback"): "owned by report/ (H1)",
-    ("trajgen.job", "trajgen.report.html"): "owned by report/ (H1)",
-    ("trajgen.report.feasibility", "trajgen.errors"): "owned by report/ (H1)",
-    ("trajgen.report.feasibility", "trajgen.jobreader"): "owned by report/ (H1)",
-    ("trajgen.report.feasibility", "trajgen.report.html"): "owned by report/ (H1)",
-    ("trajgen.report.html", "trajgen.report.playback"): "owned by report/ (H1)",
-    ("trajgen.report.html", "trajgen.report.feasibility"): "owned by report/ (H1)",
-    ("trajgen.report.html", "trajgen.report.view3d"): "owned by report/ (H1)",
-    ("trajgen.report.playback", "trajgen.build"): "owned by report/ (H1)",
-    ("trajgen.report.playback", "trajgen.scene"): "owned by report/ (H1)",
-    ("trajgen.report.playback", "trajgen.report.view3d"): "owned by report/ (H1)",
-    ("trajgen.report.view3d", "trajgen.build"): "owned by report/ (H1)",
-    ("trajgen.report.view3d", "trajgen.scene"): "owned by report/ (H1)",
-    ("trajgen.report.view3d", "trajgen.report.html"): "owned by report/ (H1)",
-    ("trajgen.report.view3d", "trajgen.integrator"): "owned by report/ (H1)",
+    ("trajgen.job", "trajgen.feasibility"): _REPORT_ONLY,
+    ("trajgen.job", "trajgen.report.view3d"): _REPORT_ONLY,
+    ("trajgen.job", "trajgen.report.playback"): _REPORT_ONLY,
+    ("trajgen.job", "trajgen.report.html"): _REPORT_ONLY,
+    ("trajgen.job", "trajgen.retime.toppra_stretch"): "toppra (and its matplotlib): only once a job retimes",
+    ("trajgen.report.playback", "trajgen.build"): _DRAW_ONLY,
+    ("trajgen.report.playback", "trajgen.scene"): _DRAW_ONLY,
+    ("trajgen.report.view3d", "trajgen.build"): _DRAW_ONLY,
+    ("trajgen.report.view3d", "trajgen.scene"): _DRAW_ONLY,
+}
+#: packages whose modules may import inside functions, and why
+ALLOWED_PACKAGES = {
+    "trajgen.cli": "start-up: a command module imports what it runs inside the command, so `trajgen --help` "
+                   "and each command's --help load no heavy library (tests/test_cli_startup.py)",
 }
 
 
@@ -193,7 +187,8 @@ def test_no_import_cycles():
 def test_imports_inside_functions_are_listed():
     found = {(mod, t): line for mod in MODULES for t, line in _imports(mod)[1]}
     unlisted = sorted(f"{MODULES[m].relative_to(PKG.parent)}:{line} imports {t}"
-                      for (m, t), line in found.items() if (m, t) not in ALLOWED_IN_FUNCTION)
+                      for (m, t), line in found.items()
+                      if (m, t) not in ALLOWED_IN_FUNCTION and not any(m.startswith(p + ".") for p in ALLOWED_PACKAGES))
     assert not unlisted, "imports inside functions (move them to the top, or list them with a reason):\n" + \
         "\n".join(unlisted)
     stale = sorted(f"{m} → {t}" for m, t in ALLOWED_IN_FUNCTION if (m, t) not in found)

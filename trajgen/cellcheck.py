@@ -46,6 +46,8 @@ from .build import build_tool
 from .cell import Cell, ToolSpec, load_cell
 from .errors import InputError
 from .fileio import atomic_write_bytes, atomic_write_text
+from .report.html import CSS, mpl_style
+from .report.view3d import _ALPHA, _COLOURS, _bodies, _shaded, fk_body_poses, world_triangles
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
 from .selfcollision import cell_disabled_links
@@ -364,9 +366,6 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from .report.html import mpl_style
-    from .report.view3d import _ALPHA, _COLOURS, _bodies, _shaded, fk_body_poses, world_triangles
-
     robot, cell = view.robot, view.cell
     home = robot.home
     scene.update(home)
@@ -481,8 +480,6 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
 
 
 def _page(res: CellCheck, png: bytes) -> str:
-    from .report.html import CSS
-
     e = html.escape
     cell = res.cell
     s = summary(res)
