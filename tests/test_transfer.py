@@ -155,3 +155,26 @@ def test_free_roll_takes_up_the_frame_turn(tmp_path):
     assert np.array_equal(q2[: cs.n], q[: cs.n])
     dtheta = math.degrees(q2[cs.n] - q[cs.n])
     assert min(abs(dtheta - 40.0), abs(dtheta + 40.0), abs(abs(dtheta) - 320.0)) < 1e-3
+
+
+def test_no_transfer_found_is_a_collision_failure_and_no_program(post_job, tmp_path, monkeypatch):
+    """With the planner given no budget, the approach around the post is not found: the job does
+    not converge, with a ``collision`` failure on the approach naming the pair, and writes no
+    program (a program that would crash is not written)."""
+    import dataclasses
+
+    import trajgen.job as job_module
+
+    @dataclasses.dataclass
+    class NoBudget(TransferSettings):
+        iterations: int = 0
+
+    monkeypatch.setattr(job_module, "TransferSettings", NoBudget)
+    cell, path, _ = post_job
+    out = tmp_path / "job"
+    res = run_job(JobRequest(cell=cell, path=path, out=out, report_html=False))
+    assert res.status == "not_converged" and res.exit_code == 3
+    (f,) = [f for f in res.report["failures"] if f["kind"] == "collision"]
+    assert f["waypoint"] == 0 and f["where"].startswith("approach: ") and "post" in f["where"]
+    assert f["unit"] == "mm" and f["threshold"] == 5.0
+    assert not (out / "program.csv").exists()

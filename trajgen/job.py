@@ -22,7 +22,7 @@ import pinocchio as pin
 from . import __version__
 from .build import Setup, build_setup
 from .errors import InputError, NotConvergedError
-from .failures import report_failures
+from .failures import Failure, FailureKind, Quantity, report_failures
 from .fileio import atomic_write_text, json_ready, sha256_file
 from .integrator import IntegrationResult
 from .jobfolder import OutputError, StagedFolder, is_disk_error, output_error
@@ -376,7 +376,7 @@ def between_knots(setup: Setup, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array(s_out), np.array(q_out).reshape(len(q_out), n)
 
 
-def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> np.ndarray:
+def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, waypoint: int = 0) -> np.ndarray:
     """The configuration that holds the contact ``distance`` (m) off the tool surface.
 
     The target P·Trans(0, 0, −d) moves the contact point d along the outward surface normal
@@ -402,8 +402,8 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float) -> n
     if err > 1e-3:
         raise NotConvergedError(
             f"no configuration holds the contact {distance * 1e3:.0f} mm off the tool",
-            [{"waypoint": 0, "kind": "unreachable", "value": round(err * 1e3, 3),
-              "threshold": 1.0, "unit": "mm", "where": "approach/retract lift-off"}],
+            [Failure(FailureKind.UNREACHABLE, waypoint, round(float(setup.s_mm[waypoint]), 3), err, 1e-3,
+                     Quantity.LENGTH, "approach/retract lift-off")],
         )
     return q[: setup.robot.n]
 
@@ -441,13 +441,14 @@ def _assemble(
             qdds.append(qdd_[skip:])
         return np.vstack(qs), np.vstack(qds), np.vstack(qdds)
 
-    def candidates(q_contact_full: np.ndarray, P: pin.SE3, q_path: np.ndarray) -> list[list[np.ndarray]]:
-        """Via points between home and the path end, simplest first."""
+    def candidates(q_contact_full: np.ndarray, wp: int, q_path: np.ndarray) -> list[list[np.ndarray]]:
+        """Via points between home and the path end (waypoint ``wp``), simplest first."""
         if d <= 0:
             return [[r.home, q_path]]
-        lift = lift_off(setup, q_contact_full, P, d)
+        P = setup.poses[wp]
+        lift = lift_off(setup, q_contact_full, P, d, wp)
         out = [[r.home, lift, q_path]]
-        far = lift_off(setup, q_contact_full, P, 3.0 * d)
+        far = lift_off(setup, q_contact_full, P, 3.0 * d, wp)
         out.append([r.home, far, lift, q_path])
         # turn the wrist at home first (where there is room), then move the arm
         wrist = r.home.copy()
@@ -455,11 +456,11 @@ def _assemble(
         out.append([r.home, wrist, far, lift, q_path])
         return out
 
-    def lower_lifts(q_contact_full: np.ndarray, P: pin.SE3, q_path: np.ndarray) -> list[list[np.ndarray]]:
+    def lower_lifts(q_contact_full: np.ndarray, wp: int, q_path: np.ndarray) -> list[list[np.ndarray]]:
         """Closer lift-off poses, for when the usual ones touch something themselves."""
         if d <= 0:
             return []
-        return [[r.home, lift_off(setup, q_contact_full, P, k * d), q_path] for k in (0.5, 0.25)]
+        return [[r.home, lift_off(setup, q_contact_full, setup.poses[wp], k * d, wp), q_path] for k in (0.5, 0.25)]
 
     def first_clear(options: list[list[np.ndarray]], reverse: bool, waypoint: int, phase: str, closer):
         hits: list[tuple[str, str]] = []
@@ -481,16 +482,15 @@ def _assemble(
         raise NotConvergedError(
             f"no collision-free {phase} between home and the path (every move tried touches {pair}); "
             "move the robot's home or the tool",
-            [{"waypoint": waypoint, "kind": "collision", "value": 0.0,
-              "threshold": round(setup.integrator.settings.clearance_min * 1e3, 3), "unit": "mm",
-              "s_mm": round(float(setup.s_mm[waypoint]), 3), "where": f"{phase}: {pair}"}],
+            [Failure(FailureKind.COLLISION, waypoint, round(float(setup.s_mm[waypoint]), 3), 0.0,
+                     setup.integrator.settings.clearance_min, Quantity.LENGTH, f"{phase}: {pair}")],
         )
 
     last = len(setup.poses) - 1
-    qa, qda, qdda = first_clear(candidates(q_first, setup.poses[0], q_start), False, 0, "approach",
-                                lambda: lower_lifts(q_first, setup.poses[0], q_start))
-    qr, qdr, qddr = first_clear(candidates(q_last, setup.poses[-1], q_end), True, last, "retract",
-                                lambda: lower_lifts(q_last, setup.poses[-1], q_end))
+    qa, qda, qdda = first_clear(candidates(q_first, 0, q_start), False, 0, "approach",
+                                lambda: lower_lifts(q_first, 0, q_start))
+    qr, qdr, qddr = first_clear(candidates(q_last, last, q_end), True, last, "retract",
+                                lambda: lower_lifts(q_last, last, q_end))
     # the approach's last sample is the process's first (both at rest at q_start): drop it
     parts = [(qa[:-1], qda[:-1], qdda[:-1], "approach"), (timing.q, timing.qd, timing.qdd, "process"),
              (qr[1:], qdr[1:], qddr[1:], "retract")]
