@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 from click.testing import CliRunner
 
+import trajgen.scene as scene_mod
 import trajgen.selfcollision as sc_mod
 from trajgen.build import build_setup
 from trajgen.cli import cli
@@ -164,6 +165,7 @@ def test_automatic_rule_keeps_the_panda_pair_that_touches_only_sometimes(monkeyp
         return real(scene, cand, **kw)
 
     monkeypatch.setattr(sc_mod, "always_colliding", spy)
+    monkeypatch.setattr(scene_mod, "always_colliding", spy)  # the scene holds its own reference
     _ALWAYS_CACHE.clear()
     robot = panda(PANDA_FOLDED)
     scene = CollisionScene.build(robot)
