@@ -68,6 +68,7 @@ class CorridorSettings:
     edge_check: float = math.radians(8.0)  # longer edges are validated by subdivision
     roll_turn: float = math.radians(2.0)  # free rolls take up a frame turn larger than this between layers
     rounds: int = 60  # lazy clearance rounds before every remaining sample is checked
+    max_rounds: int = 120  # rounds at most: then the sequence is taken with its edges unvalidated
     seed: int = 20101  # random starts (fixed: the search is deterministic)
 
 
@@ -444,6 +445,7 @@ class CorridorSearch:
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
         E = layer_edges(self._layers(samples, wps), reach, weight) if tracks else []
+        self.exhausted = False
         sol, rounds = self._lazy_solve(samples, wps, poses, E)
         stats = {
             "layers": len(wps),
@@ -454,6 +456,8 @@ class CorridorSearch:
             "clearance_checks": self.fcl_checks,
             "rounds": rounds,
         }
+        if self.exhausted:
+            stats["exhausted"] = True  # the round budget ran out: edges of the sequence unvalidated
         if sol.indices is not None:
             pts: list[tuple[int, np.ndarray]] = []
             margins = []
@@ -574,6 +578,12 @@ class CorridorSearch:
                 self._margins(samples[li][i], poses[wps[li]], with_clearance=True)
             if todo:
                 continue
+            if rounds > self.st.max_rounds:
+                # the budget is spent (each round removes at least one failed edge, and a dense
+                # graph has very many): the sequence is taken with its edges unvalidated: the
+                # corridor is a reference for the local stage, which tracks and checks every step
+                self.exhausted = True
+                return sol, rounds
             changed = False
             for li in range(len(wps) - 1):
                 a, b = sol.indices[li], sol.indices[li + 1]
