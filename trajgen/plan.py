@@ -179,22 +179,22 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         best = res if _fewer_failures(res, loc) else loc
         return PlanOutcome(best, c, "none", "solver", timings)
 
-    # auto: the local stage's starts (stopping at their first failure), then the corridor and its
-    # following, then a stronger null-space gain on the whole path (slower: each gain runs the
-    # local starts along the whole path; the suite's median job spent twice as long there as in
-    # the search and the following together)
+    # auto: the local stage's starts (stopping at their first failure), a stronger null-space gain
+    # on the whole path, then the corridor and its following. (The corridor first was faster on
+    # the robustness suite's median job, but on the bundled spray raster — 1,200 waypoints, a
+    # dense graph — the search ran for minutes where the whole-path gain converges in one.)
     quick = local(finish_failed=False)
     if quick is not None:
         return PlanOutcome(quick, None, "local", "", timings)
+    strong = stronger()
+    if strong is not None:
+        return PlanOutcome(strong, None, "recovered", "", timings)
     c = corridor()
     res = None
     if c.found:
         res = follow(c)
         if res.converged:
             return PlanOutcome(res, c, "corridor", "", timings)
-    strong = stronger()
-    if strong is not None:
-        return PlanOutcome(strong, c, "recovered", "", timings)
     # the search is sampled and its following may fail: before a verdict, the local stage gets
     # its automatic recovery from home (its whole-path run carries the metrics along the path)
     rec = recover()
