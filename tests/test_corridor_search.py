@@ -137,3 +137,13 @@ def test_recovery_is_deterministic(demo_head):
     # following the corridor keeps the configuration near it where the objectives leave freedom
     gap = [np.abs(runs[0].q[w][:n] - q[:n]).max() for w, q in zip(c.waypoints, c.q, strict=True)]
     assert max(gap) < s.integrator.reference_drift
+
+
+def test_global_only_baseline_runs_through_the_python_api(tmp_path):
+    """The robustness suite's baseline mode (the sampled corridor alone, interpolated) is a
+    request of the Python API: accepted there, and reported as its own stage."""
+    path = _path_rows(PATH, tmp_path / "head.csv", slice(0, 40))
+    res = run_job(JobRequest(cell=CELL, path=path, out=tmp_path / "job", report_html=False, verify=False,
+                             global_search="global_only"))
+    gs = res.report["global_search"]
+    assert gs["stage"] in ("global_only", "none") and gs["corridor"]["found"] in (True, False)

@@ -95,6 +95,10 @@ def check_overrides(req) -> None:
         raise InputError(problem, None, key="objectives")
     for key in ("strategy", "global_search"):
         value, known = getattr(req, key, None), choice(key).choices
+        if key == "global_search":
+            # the robustness suite's baseline: the sampled corridor alone (trajgen.plan), a mode
+            # of the Python API only (a cell cannot ask for it)
+            known = (*known, "global_only")
         if value and value not in known:
             raise InputError(f"unknown {key} {value!r}; expected one of {list(known)}", None, key=key)
 
