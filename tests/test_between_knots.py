@@ -13,17 +13,11 @@ from trajgen.job import KNOT_STEP, JobRequest, between_knots
 from trajgen.plan import plan
 from trajgen.retime.toppra_stretch import retime_process
 
+from .conftest import head_of_path
+
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "cells" / "abb_finishing.yaml"
 POLISHING = ROOT / "cad_samples" / "reference_last" / "polishing.csv"
-
-
-def _head(src: Path, dst: Path, rows: int) -> Path:
-    lines = src.read_text().splitlines()
-    head = [ln for ln in lines if ln.startswith("#")]
-    body = [ln for ln in lines if ln and not ln.startswith("#")]
-    dst.write_text("\n".join(head + body[: rows + 1]) + "\n")
-    return dst
 
 
 def test_knots_lie_on_the_path_and_the_program_passes_them(tmp_path):
@@ -31,7 +25,7 @@ def test_knots_lie_on_the_path_and_the_program_passes_them(tmp_path):
     waypoints): about one knot per KNOT_STEP of the largest joint step, strictly between the
     waypoints of those intervals only; the retimed program passes through every knot, where the
     spline without them cuts across."""
-    setup = build_setup(JobRequest(CELL, _head(POLISHING, tmp_path / "p.csv", 130), tmp_path / "o", tool="roller"))
+    setup = build_setup(JobRequest(CELL, head_of_path(tmp_path, POLISHING, 130), tmp_path / "o", tool="roller"))
     res = plan(setup).result
     assert res.converged
     n = setup.robot.n

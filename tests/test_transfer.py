@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import yaml
 
 from trajgen.build import build_setup
 from trajgen.corridor.search import CorridorSearch, nearest_turn, solve_ik
@@ -21,6 +20,8 @@ from trajgen.job import JobRequest, run_job
 from trajgen.retime.approach import jerk_limited_move
 from trajgen.transfer import TransferPlanner, TransferSettings
 from trajgen.verify import verify_job
+
+from .conftest import head_of_path, write_cell_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -34,28 +35,11 @@ POST = {"name": "post", "box_mm": [100, 100, 100], "pose": {"xyz": [294, -544, 5
 LIFT_DEG = [-7.2, 30.9, 85.9, 123.0, 57.4, 58.4, -172.9]
 
 
-def _head(src: Path, dst: Path, rows: int) -> Path:
-    lines = src.read_text().splitlines()
-    head = [ln for ln in lines if ln.startswith("#")]
-    body = [ln for ln in lines if ln and not ln.startswith("#")]
-    dst.write_text("\n".join(head + body[: rows + 1]) + "\n")
-    return dst
-
-
-def _cell_with_post(tmp: Path) -> Path:
-    d = yaml.safe_load(CELL.read_text())
-    d["robot"]["urdf"] = str((CELL.parent / d["robot"]["urdf"]).resolve())
-    d["workpiece"]["mesh"] = str((CELL.parent / d["workpiece"]["mesh"]).resolve())
-    d["obstacles"].append(POST)
-    out = tmp / "cell.yaml"
-    out.write_text(yaml.safe_dump(d, sort_keys=False))
-    return out
-
-
 @pytest.fixture(scope="module")
 def post_job(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("transfer")
-    cell, path = _cell_with_post(tmp), _head(PATH, tmp / "head.csv", 30)
+    cell = write_cell_variant(tmp, CELL, lambda d: d["obstacles"].append(POST))
+    path = head_of_path(tmp, PATH, 30)
     return cell, path, build_setup(JobRequest(cell=cell, path=path, out=tmp / "setup"))
 
 
@@ -139,7 +123,7 @@ def test_nearest_turn_keeps_the_pose_and_the_limits():
 def test_free_roll_takes_up_the_frame_turn(tmp_path):
     """The brush's θ absorbs a turn of the contact frame about its normal with the robot held:
     afterwards the task error is (numerically) zero without any robot motion."""
-    path = _head(CREAM, tmp_path / "cream.csv", 5)
+    path = head_of_path(tmp_path, CREAM, 5)
     setup = build_setup(JobRequest(cell=FINISHING, path=path, out=tmp_path / "o", tool="brush"))
     cs = CorridorSearch(setup.integrator)
     P = setup.poses[0]
