@@ -12,7 +12,7 @@ import yaml
 
 from trajgen.build import build_setup
 from trajgen.corridor import CorridorSettings, choose_layers, search_corridor, solve_ik
-from trajgen.corridor.search import virtual_grid
+from trajgen.corridor.search import CorridorSearch, virtual_grid
 from trajgen.job import JobRequest, run_job
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -147,3 +147,17 @@ def test_global_only_baseline_runs_through_the_python_api(tmp_path):
                              global_search="global_only"))
     gs = res.report["global_search"]
     assert gs["stage"] in ("global_only", "none") and gs["corridor"]["found"] in (True, False)
+
+
+def test_lazy_loop_ends_with_unsolved_samples_in_the_graph(demo_head):
+    """Past ``rounds`` the lazy loop checks every remaining sample at once; samples where IK found
+    nothing count as checked (they broke the loop's end condition: the search never returned)."""
+    s = demo_head
+    st = CorridorSettings(rounds=0, max_rounds=4)
+    cs = CorridorSearch(s.integrator, st)
+    c = cs.search(s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+    unsolved = [smp for row in cs.samples for smp in row if not smp.solved]
+    assert unsolved  # the premise: the graph holds samples without a solution
+    assert all(smp.checked for smp in unsolved)
+    assert c.stats["rounds"] <= st.max_rounds + 2
+    assert all(smp.checked or smp.hard for row in cs.samples for smp in row)

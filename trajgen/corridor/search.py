@@ -261,6 +261,7 @@ class CorridorSearch:
         if not smp.solved:
             smp.hard = True
             smp.cost = math.inf
+            smp.checked = True  # nothing left to check: no configuration meets the task here
             ev = self.task.evaluate(smp.q, P)
             smp.worst = (1e9, FailureKind.UNREACHABLE, "", ev.position_error, integ.settings.tol_position,
                          Quantity.LENGTH)
@@ -573,7 +574,8 @@ class CorridorSearch:
                 return sol, rounds
             todo = [(li, i) for li, i in enumerate(sol.indices) if not samples[li][i].checked]
             if rounds > self.st.rounds:
-                todo = [(li, i) for li, row in enumerate(samples) for i, s in enumerate(row) if not s.checked]
+                todo = [(li, i) for li, row in enumerate(samples) for i, s in enumerate(row)
+                        if not s.checked and not s.hard]
             for li, i in todo:
                 self._margins(samples[li][i], poses[wps[li]], with_clearance=True)
             if todo:
