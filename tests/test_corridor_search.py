@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +162,32 @@ def test_lazy_loop_ends_with_unsolved_samples_in_the_graph(demo_head):
     assert all(smp.checked for smp in unsolved)
     assert c.stats["rounds"] <= st.max_rounds + 2
     assert all(smp.checked or smp.hard for row in cs.samples for smp in row)
+
+
+def test_first_layer_branches_come_from_a_cell_within_reach(tmp_path):
+    """Where no start reaches the contact at the grid cell nearest the tool's neutral, the first
+    layer's branches come from the nearest cells that are reached (robustness case 10, PA-10:
+    the search reported the whole path unreachable, and the job still converged locally)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robustness_cases as rc
+
+    case = rc.generate_case(10, tmp_path)
+    s = build_setup(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / "out"))
+    cs = CorridorSearch(s.integrator)
+    st, tool, rob = cs.st, s.tool, s.robot
+    cells, _ = virtual_grid(tool.lower, tool.upper, tuple(tool.prismatic), st)
+    mid = int(np.argmin(np.abs(cells - tool.neutral()[None, :]).sum(axis=1)))
+    starts = [rob.home, *s.robot_seeds]
+    P = s.poses[0]
+    reached = [solve_ik(s.task, np.concatenate([np.clip(qr, rob.lower, rob.upper), cells[mid]]), P,
+                        st.ik_iterations, st)[1] for qr in starts]
+    assert not any(reached)  # the premise: that cell's contact is out of reach from every start
+    grid = cs._first_layer(P, starts, cells)
+    solved = [smp for row in grid for smp in row if smp.solved]
+    assert len(solved) >= len(cells) // 2
+    for smp in solved:
+        ev = s.task.evaluate(smp.q, P)
+        assert ev.position_error <= st.ik_position_tol and ev.orientation_error <= st.ik_orientation_tol
+    c = search_corridor(s.integrator, s.poses, s.s_mm, starts)
+    assert c.found
+

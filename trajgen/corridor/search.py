@@ -319,26 +319,33 @@ class CorridorSearch:
 
     # -- sampling -----------------------------------------------------------------------
     def _first_layer(self, P: pin.SE3, starts: list[np.ndarray], cells: np.ndarray) -> list[list[_Sample]]:
-        """Branches at the neutral cell from every start, then carried over the grid."""
+        """Branches at the neutral cell (or the nearest cell the starts reach) from every start,
+        then carried over the grid."""
         st, n, tool = self.st, self.n, self.task.tool
         rng = np.random.default_rng(st.seed)
         rob = self.task.robot
         lo, hi = rob.lower, rob.upper
         randoms = [lo + (hi - lo) * rng.random(n) for _ in range(st.random_starts)]
-        neutral = int(np.argmin(np.abs(cells - tool.neutral()[None, :]).sum(axis=1))) if tool.n else 0
+        mid = int(np.argmin(np.abs(cells - tool.neutral()[None, :]).sum(axis=1))) if tool.n else 0
+        by_mid = sorted(range(len(cells)), key=lambda c: (float(np.abs(cells[c] - cells[mid]).sum()), c))
         branches: list[np.ndarray] = []
         home = np.clip(starts[0], lo, hi) if len(starts) else 0.5 * (lo + hi)
-        for qr in list(starts) + randoms:
-            q0 = np.concatenate([np.clip(qr, lo, hi), cells[neutral]])
-            q, ok, _ = solve_ik(self.task, q0, P, st.ik_iterations, st)
-            self.ik_solves += 1
-            if not ok:
-                continue
-            # a joint of a turn or more: the turn nearest home (a random start may have wound it)
-            q[:n] = nearest_turn(_wrap_into(q[:n], lo, hi), home, lo, hi)
-            if all(np.abs(q[:n] - b[:n]).max() > st.branch_distance for b in branches):
-                branches.append(q)
-            if len(branches) >= st.max_branches:
+        # the branches at the cell nearest the tool's neutral contact; where the starts reach
+        # nothing there (the contact out of reach at that place on the tool), at the next cells
+        for neutral in by_mid:
+            for qr in list(starts) + randoms:
+                q0 = np.concatenate([np.clip(qr, lo, hi), cells[neutral]])
+                q, ok, _ = solve_ik(self.task, q0, P, st.ik_iterations, st)
+                self.ik_solves += 1
+                if not ok:
+                    continue
+                # a joint of a turn or more: the turn nearest home (a random start may have wound it)
+                q[:n] = nearest_turn(_wrap_into(q[:n], lo, hi), home, lo, hi)
+                if all(np.abs(q[:n] - b[:n]).max() > st.branch_distance for b in branches):
+                    branches.append(q)
+                if len(branches) >= st.max_branches:
+                    break
+            if branches:
                 break
         # carry every branch over the grid, nearest cell first, warm-starting from the nearest solved cell
         order = sorted(range(len(cells)), key=lambda c: (float(np.abs(cells[c] - cells[neutral]).sum()), c))
