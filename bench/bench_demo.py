@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from trajgen.build import build_setup  # noqa: E402
-from trajgen.corridor import search_corridor  # noqa: E402
+from trajgen.corridor import search_corridor, search_levels  # noqa: E402
 from trajgen.job import JobRequest, run_job  # noqa: E402
 
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -102,9 +102,15 @@ def main() -> None:
     setup = build_setup(JobRequest(CELL, PATH, Path("unused")))
     starts = [setup.robot.home, *setup.robot_seeds]
     search, local = [], []
+    levels = search_levels(setup.poses)
     for _ in range(REPEATS):
+        # the levels as the plan searches them: coarse first where it is coarser, fine after it
+        # only when it finds no corridor (or, in a job, when its following fails)
         t0 = time.perf_counter()
-        c = search_corridor(setup.integrator, setup.poses, setup.s_mm, starts)
+        for level in levels:
+            c = search_corridor(setup.integrator, setup.poses, setup.s_mm, starts, level=level)
+            if c.found:
+                break
         search.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         setup.integrator.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds)
@@ -114,6 +120,7 @@ def main() -> None:
         "corridor_seconds": round(statistics.median(search), 4),
         "local_integration_seconds": round(statistics.median(local), 4),
         "ratio_global_to_local": round(statistics.median(search) / statistics.median(local), 2),
+        "levels": levels,
         "stats": c.stats,
         "runs_in_auto_mode": "only when the local starts fail (not on the demo)",
     }

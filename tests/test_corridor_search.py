@@ -81,11 +81,17 @@ def test_ik_meets_the_contact_task(demo_head):
     np.testing.assert_array_equal(q[s.robot.n :], q0[s.robot.n :])  # the virtual joints were held
 
 
-def test_corridor_meets_the_task_and_the_limits(demo_head):
-    """Each corridor configuration is on the path at its waypoint, inside every limit, and clear."""
+@pytest.mark.parametrize("level", ["fine", "coarse"])
+def test_corridor_meets_the_task_and_the_limits(demo_head, level):
+    """Each corridor configuration is on the path at its waypoint, inside every limit, and clear
+    (at both levels of the search; the coarse one with fewer samples)."""
     s = demo_head
-    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds], level=level)
     assert c.found and c.q is not None and not c.failures
+    assert c.stats["level"] == level
+    if level == "coarse":
+        fine = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+        assert c.stats["samples"] <= fine.stats["samples"] // 2
     assert c.waypoints[0] == 0 and c.waypoints[-1] == len(s.poses) - 1
     n = s.robot.n
     lo = np.concatenate([s.robot.lower, s.tool.lower])

@@ -11,7 +11,9 @@ exists. How they combine is ``optimize.global_search``:
     the result and the global stage costs nothing. If not, the starts again with the null-space
     gain × 4 and × 8 on the whole path, then the corridor search: with a
     corridor, the local stage starts on it and follows it (the corridor as its lowest-priority
-    task), with automatic recovery on failing stretches. Without one, the local stage runs once
+    task), with automatic recovery on failing stretches. The search runs at its coarse level
+    first and at its fine level only when the coarse one finds no corridor or its following
+    fails. Without one, the local stage runs once
     more with automatic recovery (the search is sampled, not a proof); if that fails too, the
     verdict is ``infeasible`` (the failures say where and what limits it).
 ``always``
@@ -34,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .corridor import Corridor, search_corridor
+from .corridor import Corridor, search_corridor, search_levels
 from .failures import Failure, merge_failures
 from .integrator import IntegrationResult, WaypointRecord
 
@@ -96,9 +98,26 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         with timed("local"):
             return starts_run(finish_failed)
 
-    def corridor() -> Corridor:
+    def corridor(level: str = "fine") -> Corridor:
         with timed("corridor"):
-            return search_corridor(integ, setup.poses, setup.s_mm, starts)
+            return search_corridor(integ, setup.poses, setup.s_mm, starts, level=level)
+
+    def search_and_follow() -> tuple[Corridor, IntegrationResult | None]:
+        """The corridor at the coarse level and its following; when the coarse level finds none
+        or its following fails, the same at the fine level (the coarse level only where it is
+        coarser: :func:`trajgen.corridor.search_levels`). Returns the corridor whose
+        following converged, else the found corridor whose following failed least (with that
+        run), else the fine level's corridor (not found: its ``infeasible`` failures) and None."""
+        found: tuple[Corridor, IntegrationResult] | None = None
+        for level in search_levels(setup.poses):
+            c = corridor(level)
+            if c.found:
+                res = follow(c)
+                if res.converged:
+                    return c, res
+                if found is None or _fewer_failures(res, found[1]):
+                    found = (c, res)
+        return found if found is not None else (c, None)
 
     def follow(c: Corridor) -> IntegrationResult:
         """Follow the corridor; when that fails, again with the objectives taking over earlier
@@ -165,17 +184,16 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
                            "" if rec.converged else "unsearched", timings)
 
     if mode == "always":
-        c = corridor()
-        if c.found:
-            res = follow(c)
-            if res.converged:
-                return PlanOutcome(res, c, "corridor", "", timings)
+        c, res = search_and_follow()
+        if res is not None and res.converged:
+            return PlanOutcome(res, c, "corridor", "", timings)
         loc = local()
         assert loc is not None
         if loc.converged:
             return PlanOutcome(loc, c, "local", "", timings)
         if not c.found:
             return PlanOutcome(loc, c, "none", "infeasible", timings)
+        assert res is not None
         best = res if _fewer_failures(res, loc) else loc
         return PlanOutcome(best, c, "none", "solver", timings)
 
@@ -189,12 +207,9 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
     strong = stronger()
     if strong is not None:
         return PlanOutcome(strong, None, "recovered", "", timings)
-    c = corridor()
-    res = None
-    if c.found:
-        res = follow(c)
-        if res.converged:
-            return PlanOutcome(res, c, "corridor", "", timings)
+    c, res = search_and_follow()
+    if res is not None and res.converged:
+        return PlanOutcome(res, c, "corridor", "", timings)
     # the search is sampled and its following may fail: before a verdict, the local stage gets
     # its automatic recovery from home (its whole-path run carries the metrics along the path)
     rec = recover()

@@ -6,7 +6,15 @@ local null-space integrator then follows.
 """
 
 from .graph import Layer, Solution, best_sequence
-from .search import Corridor, CorridorSearch, CorridorSettings, choose_layers, search_corridor, solve_ik
+from .search import (
+    Corridor,
+    CorridorSearch,
+    CorridorSettings,
+    choose_layers,
+    search_corridor,
+    search_levels,
+    solve_ik,
+)
 
 __all__ = [
     "Corridor",
@@ -17,5 +25,6 @@ __all__ = [
     "best_sequence",
     "choose_layers",
     "search_corridor",
+    "search_levels",
     "solve_ik",
 ]
