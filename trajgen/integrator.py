@@ -510,7 +510,7 @@ class NullSpaceIntegrator:
         values = [o.evaluate(ctx) for o in self.objectives]
         self._memo = (q.copy(), values)
         out = {v.name: v for v in values}
-        ctx.need_gradient = False
+        ctx.need_gradient = ctx.need_value = False  # the monitors' margins only
         for m in self.monitors:
             if m.name not in out:
                 out[m.name] = m.evaluate(ctx)

@@ -842,6 +842,60 @@ class CollisionScene:
                 out.append(pd)
         return out
 
+    def closest(self, q_r: np.ndarray, within: float | None = None, exact: bool = False) -> PairDistance | None:
+        """The closest checked pair within ``within`` (m; default the scene's influence), or None.
+
+        The same pair, with the same values, as ``min(self.distances(q_r, within, exact),
+        key=lambda pd: pd.distance)`` (the first in pair order among equal distances), found with
+        fewer fcl calls: every pair gets a lower bound (its bounding volumes', and the distance
+        cache's of :meth:`distances`), the pairs are measured in the order of their bounds, and
+        the search stops at the first bound beyond the closest distance measured so far (+ the
+        cache's GJK slack). A pair it skips is provably farther than the one returned, so no pair
+        closer or as close can be left out. The pairs it measures refresh the distance cache.
+        """
+        self.update(q_r)
+        w = self.influence if within is None else float(within)
+        A, B = self._pairs_a, self._pairs_b
+        P = len(A)
+        if P == 0:
+            return None
+        L = self._lipschitz
+        limit = w + _CACHE_SLACK if math.isfinite(w) else math.inf
+        cache = None
+        if L is None or not math.isfinite(w):
+            lb = self._broad_gap(np.arange(P))
+        else:
+            # the bounds of :meth:`distances`' cache; those of pairs it holds no fcl distance for
+            # (bounding volumes, or never seen: NaN) are refreshed together when one is needed
+            cache = self._cache[exact]
+            d_ref, q_ref, by_fcl = cache
+            lb = d_ref - (L * np.abs(self._q - q_ref)).sum(axis=1)
+            if (~(lb > limit) & ~by_fcl).any():
+                far = np.nonzero(~by_fcl)[0]
+                bound = np.fmax(self._broad_gap(far), lb[far])  # fmax: a never-seen pair has NaN
+                d_ref[far] = bound
+                q_ref[far] = self._q
+                lb[far] = bound
+        cand = np.nonzero(lb <= limit)[0]
+        if exact and cache is not None and len(cand):
+            # exact (triangle) queries are dear: the bounding volumes' bound too, where it is tighter
+            lb[cand] = np.fmax(lb[cand], self._broad_gap(cand))
+        order = cand[np.argsort(lb[cand], kind="stable")]
+        best: PairDistance | None = None
+        best_k = -1
+        for k, bound in zip(order.tolist(), lb[order].tolist(), strict=True):
+            if bound > limit or (best is not None and bound > best.distance + _CACHE_SLACK):
+                break  # this pair and every later one are beyond ``within`` or farther than best
+            pd = self._pair_distance(int(A[k]), int(B[k]), exact)
+            if cache is not None:
+                d_ref[k] = pd.distance
+                q_ref[k] = self._q
+                by_fcl[k] = True
+            if pd.distance <= w and (best is None or pd.distance < best.distance
+                                     or (pd.distance == best.distance and k < best_k)):
+                best, best_k = pd, k
+        return best
+
     def min_distance(self, q_r: np.ndarray, exact: bool = False) -> PairDistance | None:
         """The closest checked pair over the whole scene (None if no pair is checked)."""
         best = None

@@ -28,7 +28,8 @@ class StepContext:
     (``robot.data.oMi`` valid). ``jacobian`` is the augmented task Jacobian (6 × (n+n_v))
     at ``q`` and ``extra`` holds task-specific data (e.g. orientation errors). With
     ``need_gradient`` False an objective may return a zero gradient (convergence checks need
-    only value, margin and criticality).
+    only value, margin and criticality); with ``need_value`` False too, a zero value (the
+    per-waypoint monitors read only margin, criticality and where).
     """
 
     q: np.ndarray
@@ -37,6 +38,7 @@ class StepContext:
     jacobian: np.ndarray | None = None
     extra: dict | None = None
     need_gradient: bool = True  # False when only the margin is checked (monitoring)
+    need_value: bool = True  # False (with need_gradient) when value is not read either
 
 
 @dataclass

@@ -68,6 +68,13 @@ class ClearanceObjective:
         n = ctx.n
         rho = self.influence
         grad = np.zeros(q.shape[0])
+        if not (ctx.need_gradient or ctx.need_value):
+            # the margin only: the closest pair (the same as below's, fewer fcl calls), value 0
+            pd = self.scene.closest(q[:n], within=rho, exact=self.exact)
+            if pd is None or not pd.distance < rho:
+                return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, "")
+            crit = max(0.0, (rho - pd.distance) / (rho - self.d_min))
+            return ObjectiveValue(self.name, 0.0, grad, crit, pd.distance, self.d_min, pd.label)
         pairs = [pd for pd in self.scene.distances(q[:n], within=rho, exact=self.exact) if pd.distance < rho]
         gaps = np.array([rho - pd.distance for pd in pairs])
         value = 0.5 * float(gaps @ gaps) if pairs else 0.0

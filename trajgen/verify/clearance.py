@@ -41,12 +41,11 @@ def check(
 
     def one(q: np.ndarray, **where) -> None:
         nonlocal worst
-        pairs = scene.distances(q, within=rho, exact=True)
+        pd = scene.closest(q, within=rho, exact=True)  # = min(scene.distances(...)), fewer queries
         summ.checked += 1
-        if not pairs:
+        if pd is None:
             worst = min(worst, rho)
             return
-        pd = min(pairs, key=lambda p: p.distance)
         worst = min(worst, pd.distance)
         if pd.collision or pd.distance < dmin:
             kind = "collision" if pd.collision or pd.distance <= 0.0 else "clearance"

@@ -1,0 +1,71 @@
+"""CollisionScene.closest: the closest pair of :meth:`distances`, to the bit, with fewer fcl calls."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trajgen.build import build_setup
+from trajgen.job import JobRequest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return build_setup(JobRequest(ROOT / "cells" / "pa10_roughing.yaml",
+                                  ROOT / "cad_samples" / "reference_last" / "roughing.csv", Path("unused")))
+
+
+def _fields(pd):
+    if pd is None:
+        return None
+    return (pd.a, pd.b, pd.distance, pd.point_a.tolist(), pd.point_b.tolist(), pd.joint_a, pd.joint_b,
+            pd.normal.tolist(), pd.collision)
+
+
+def _counting(scene) -> dict:
+    counts = {"n": 0}
+    inner = scene._pair_distance
+
+    def wrapped(i, j, exact):
+        counts["n"] += 1
+        return inner(i, j, exact)
+
+    scene._pair_distance = wrapped
+    return counts
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_closest_is_the_min_of_distances_bit_for_bit(demo, exact):
+    """Along a walk of small joint steps and a few jumps (the cache at work, fresh and stale), on
+    the demo cell's scene: the same pair and the same floats as min(distances()), for the
+    influence distance, a tight and an infinite ``within``; fewer pair queries."""
+    scene, robot = demo.scene, demo.robot
+    rng = np.random.default_rng(7)
+    q = robot.home.copy()
+    counts = _counting(scene)
+    fast = slow = 0
+    near = 0
+    try:
+        for step in range(150):
+            jump = step % 25 == 0
+            q = np.clip(q + rng.normal(0.0, 0.3 if jump else 0.01, robot.n), robot.lower, robot.upper)
+            for within in (None, 0.02, math.inf):
+                n0 = counts["n"]
+                got = scene.closest(q, within=within, exact=exact)
+                n1 = counts["n"]
+                pairs = scene.distances(q, within=within, exact=exact)
+                n2 = counts["n"]
+                want = min(pairs, key=lambda pd: pd.distance) if pairs else None
+                assert _fields(got) == _fields(want)
+                near += got is not None and within is None
+                fast += n1 - n0
+                slow += n2 - n1
+    finally:
+        del scene._pair_distance
+    assert near > 20  # the walk does come within the influence distance
+    assert fast < 0.7 * slow
