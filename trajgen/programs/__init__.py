@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..trajectory import JointTrajectory
 from . import csv_program, egm, fanuc, json_program, krl, rapid, rsi, urscript
-from ._common import detect_format
+from ._common import detect_format, shared_decimation
 
 
 @dataclass(frozen=True)
@@ -87,8 +87,9 @@ def write_programs(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    for f in dict.fromkeys(formats):
-        files += WRITERS[f].write(traj, out_dir, basename, options)
+    with shared_decimation():  # formats with the same decimation options share the knots
+        for f in dict.fromkeys(formats):
+            files += WRITERS[f].write(traj, out_dir, basename, options)
     return files
 
 

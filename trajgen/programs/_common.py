@@ -7,7 +7,9 @@ Units: joint values in rad inside, degrees where a controller wants them; times 
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +22,14 @@ from ..trajectory import JointTrajectory
 MARKER = "trajgen-program"
 
 
+_SPECS = {d: f".{d}f" for d in range(13)}  # format specs, built once (fmt runs ~10⁵ times a job)
+
+
 def fmt(x: float, decimals: int) -> str:
     """Fixed-point text of ``x`` with ``decimals`` digits; never prints ``-0.000``."""
-    v = round(float(x), decimals) + 0.0
-    s = f"{v:.{decimals}f}"
-    if s.startswith("-") and float(s) == 0.0:
+    v = round(x if type(x) is float else float(x), decimals) + 0.0
+    s = format(v, _SPECS.get(decimals) or f".{decimals}f")
+    if s[0] == "-" and float(s) == 0.0:
         s = s[1:]
     return s
 
@@ -150,6 +155,22 @@ def chord_deviation(q: np.ndarray, i: int, j: int) -> float:
     return float(np.max(np.abs(q[i : j + 1] - chord)))
 
 
+#: decimate()'s results within :func:`shared_decimation` (None outside one)
+_DECIMATE_MEMO: ContextVar[dict | None] = ContextVar("decimate_memo", default=None)
+
+
+@contextmanager
+def shared_decimation() -> Iterator[None]:
+    """Within the block, :func:`decimate` of one trajectory object with the same arguments runs once
+    (the writers of one :func:`trajgen.programs.write_programs` call: RAPID and KRL take the same
+    knots). The trajectory must not change inside the block."""
+    token = _DECIMATE_MEMO.set({})
+    try:
+        yield
+    finally:
+        _DECIMATE_MEMO.reset(token)
+
+
 def decimate(
     traj: JointTrajectory,
     tol_rad: float,
@@ -165,6 +186,16 @@ def decimate(
     + stride always passes when stride = 1). Candidates are multiples of ``stride`` (e.g. the
     controller's interpolation period in samples) except the last sample.
     """
+    memo = _DECIMATE_MEMO.get()
+    if memo is None:
+        return _decimate(traj, tol_rad, max_step, every, stride)
+    key = (id(traj), float(tol_rad), int(max_step), every, int(stride))  # traj lives through the block
+    if key not in memo:
+        memo[key] = _decimate(traj, tol_rad, max_step, every, stride)
+    return memo[key].copy()
+
+
+def _decimate(traj: JointTrajectory, tol_rad: float, max_step: int, every: int | None, stride: int) -> np.ndarray:
     m = len(traj.t)
     if m == 1:
         return np.array([0])

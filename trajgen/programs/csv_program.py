@@ -28,8 +28,10 @@ def render(traj: JointTrajectory, fmt_name: str = FORMAT) -> str:
     lines = commented(provenance(traj, fmt_name, "t s, joints rad"), "#")
     lines.append(",".join(["t", *traj.joint_names, "phase"]))
     phases = np.asarray(traj.phase)
-    for k in range(len(traj.t)):
-        row = [fmt(traj.t[k], 6), *(fmt(v, 8) for v in traj.q[k]), str(phases[k])]
+    # plain floats (.tolist(): the same doubles; fmt is faster on them than on numpy scalars)
+    t, q = np.asarray(traj.t, dtype=float).tolist(), np.asarray(traj.q, dtype=float).tolist()
+    for k in range(len(t)):
+        row = [fmt(t[k], 6), *(fmt(v, 8) for v in q[k]), str(phases[k])]
         lines.append(",".join(row))
     return "\n".join(lines) + "\n"
 

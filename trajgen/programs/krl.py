@@ -48,7 +48,7 @@ AXES = ["A1", "A2", "A3", "A4", "A5", "A6", "E1", "E2", "E3", "E4", "E5", "E6"]
 
 
 def _e6axis(q_deg: np.ndarray) -> str:
-    vals = [fmt(v, DEG_DECIMALS) for v in q_deg] + ["0.0"] * (12 - len(q_deg))
+    vals = [fmt(v, DEG_DECIMALS) for v in np.asarray(q_deg, dtype=float).tolist()] + ["0.0"] * (12 - len(q_deg))
     return "{" + ",".join(f"{a} {v}" for a, v in zip(AXES, vals, strict=True)) + "}"
 
 

@@ -49,8 +49,9 @@ MAX_JOINTS = 12
 
 def _target(q_deg: np.ndarray) -> str:
     n = len(q_deg)
-    rob = [fmt(v, DEG_DECIMALS) for v in q_deg[:6]] + ["0"] * max(0, 6 - n)
-    ext = [fmt(v, DEG_DECIMALS) for v in q_deg[6:]] + ["9E9"] * (6 - max(0, n - 6))
+    qs = np.asarray(q_deg, dtype=float).tolist()  # plain floats: the same doubles, faster to format
+    rob = [fmt(v, DEG_DECIMALS) for v in qs[:6]] + ["0"] * max(0, 6 - n)
+    ext = [fmt(v, DEG_DECIMALS) for v in qs[6:]] + ["9E9"] * (6 - max(0, n - 6))
     return f"[[{','.join(rob)}],[{','.join(ext)}]]"
 
 

@@ -30,7 +30,7 @@ TIME_PRECISION_S = 0.5e-6
 
 
 def _vec(q: np.ndarray) -> str:
-    return "[" + ",".join(fmt(v, RAD_DECIMALS) for v in q) + "]"
+    return "[" + ",".join(fmt(v, RAD_DECIMALS) for v in np.asarray(q, dtype=float).tolist()) + "]"
 
 
 def write(traj: JointTrajectory, out_dir: Path, basename: str, options: dict | None) -> list[Path]:
