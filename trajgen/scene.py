@@ -65,6 +65,7 @@ skipped, before any fcl call, when its bounding spheres (moving–moving) or its
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import math
 import re
 from collections.abc import Iterable, Sequence
@@ -90,6 +91,7 @@ __all__ = [
 ]
 
 _CACHE_SLACK = 1e-6  # m: GJK tolerance allowance of the distance cache
+_HULL_SLACK = 1e-5  # m: a fast (hull) distance less this bounds the exact one from below (closest())
 _ALWAYS_CACHE: dict[tuple, frozenset[frozenset[int]]] = {}  # the automatic self-pair rule, per robot
 
 _KIND_WORDS = {"link": "link", "attached": "held body", "obstacle": "obstacle", "fixed": "fixed body"}
@@ -558,6 +560,7 @@ class CollisionScene:
         self._base_h = self.robot.base.homogeneous
         self._base_R, self._base_t = self.robot.base.rotation.copy(), self.robot.base.translation.copy()
         self._placed: set[tuple[int, bool]] = set()
+        self._hull_pair_flags: list[bool] | None = None
 
     def _make_motion_bounds(self) -> None:
         """Per pair, how fast its distance can change with each joint (m/rad), for the distance cache.
@@ -881,11 +884,21 @@ class CollisionScene:
             # exact (triangle) queries are dear: the bounding volumes' bound too, where it is tighter
             lb[cand] = np.fmax(lb[cand], self._broad_gap(cand))
         order = cand[np.argsort(lb[cand], kind="stable")]
+        # best first: (bound, pair, probed); sorted, so already a heap
+        heap = [(b, k, False) for b, k in zip(lb[order].tolist(), order.tolist(), strict=True)]
+        hull = self._hull_pairs() if exact else None
         best: PairDistance | None = None
         best_k = -1
-        for k, bound in zip(order.tolist(), lb[order].tolist(), strict=True):
+        while heap:
+            bound, k, probed = heapq.heappop(heap)
             if bound > limit or (best is not None and bound > best.distance + _CACHE_SLACK):
                 break  # this pair and every later one are beyond ``within`` or farther than best
+            if hull is not None and hull[k] and not probed:
+                # a mesh's fast geometry (its convex hull) contains it: the hull distance bounds the
+                # exact one from below at a fraction of the cost; the pair goes back with that bound
+                d_hull = self._pair_distance(int(A[k]), int(B[k]), False).distance
+                heapq.heappush(heap, (max(bound, d_hull - _HULL_SLACK), k, True))
+                continue
             pd = self._pair_distance(int(A[k]), int(B[k]), exact)
             if cache is not None:
                 d_ref[k] = pd.distance
@@ -895,6 +908,16 @@ class CollisionScene:
                                      or (pd.distance == best.distance and k < best_k)):
                 best, best_k = pd, k
         return best
+
+    def _hull_pairs(self) -> list[bool]:
+        """Per pair: does a body of it have a fast geometry other than its exact one (a mesh's
+        hull, which contains the mesh, so the fast distance is never larger than the exact)?"""
+        if self._hull_pair_flags is None:
+            self._hull_pair_flags = [
+                self._bodies[i].exact is not self._bodies[i].fast or self._bodies[j].exact is not self._bodies[j].fast
+                for i, j in zip(self._pairs_a.tolist(), self._pairs_b.tolist(), strict=True)
+            ]
+        return self._hull_pair_flags
 
     def min_distance(self, q_r: np.ndarray, exact: bool = False) -> PairDistance | None:
         """The closest checked pair over the whole scene (None if no pair is checked)."""
