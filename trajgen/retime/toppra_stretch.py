@@ -182,12 +182,11 @@ def retime_process(
             )
         t = np.arange(m) / rate_hz
         te = np.minimum(t, duration)
-        X = traj(te)
         Xd = traj(te, 1)
         Xdd = traj(te, 2)
         Xd[t > duration] = 0.0
         Xdd[t > duration] = 0.0
-        q, qd, qdd = X[:, :n], Xd[:, :n], Xdd[:, :n]
+        qd, qdd = Xd[:, :n], Xdd[:, :n]
         tol_v = 1e-6 + 1e-4 * vmax
         tol_a = 1e-6 + 1e-3 * amax
         bad_v = np.abs(qd) > vmax + tol_v
@@ -198,6 +197,8 @@ def retime_process(
             last_violation = f"sampled {which} of joint {j} exceeds its limit at t = {t[row]:.3f} s"
             grid_n = int(grid_n * 1.5)
             continue
+        X = traj(te)  # the positions only for an attempt that passes (traj is a pure function of t)
+        q = X[:, :n]
         s = X[:, n]
         sd = Xd[:, n]
         # time at which each waypoint's s is reached: invert the monotone s(t) on a fine grid
