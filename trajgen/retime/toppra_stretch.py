@@ -35,6 +35,52 @@ _CHUNK = 200_000  # grid points evaluated at once when locating the waypoints in
 toppra.setup_logging("WARNING")
 
 
+def _params(traj, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(s, ṡ, s̈) at the times ``ts`` of a ``ParametrizeConstAccel``: its ``_eval_params`` without
+    its Python loop over the samples (the same float64 operations per sample, in the same order;
+    dt² by libm's ``pow`` as its scalar ``dt ** 2``, not numpy's array square, which may differ in
+    the last bit). None when ``traj`` is not one (a toppra that stores its state otherwise)."""
+    try:
+        p_ts, p_us, p_ss, p_v = traj._ts, traj._us, traj._ss, traj._velocities
+    except AttributeError:
+        return None
+    if not isinstance(traj, toppra.parametrizer.ParametrizeConstAccel) or p_ts is None or p_us is None:
+        return None
+    idx = np.searchsorted(p_ts, ts, side="right") - 1
+    idx[idx == len(p_us)] -= 1
+    dt = ts - p_ts[idx]
+    us = p_us[idx]
+    v = p_v[idx]
+    vs = v + dt * us
+    pw = math.pow
+    dt2 = np.array([pw(x, 2.0) for x in dt.tolist()], dtype=float)
+    ss = p_ss[idx] + dt * v + 0.5 * dt2 * us
+    return ss, vs, us
+
+
+def _sample(traj, ts: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
+    """``[traj(ts, k) for k in orders]``, to the bit, with the parameterisation evaluated once
+    (:func:`_params`) and the path's first derivative shared by orders 1 and 2."""
+    ts = np.asarray(ts, dtype=float)
+    par = _params(traj, ts) if ts.ndim == 1 else None
+    if par is None:
+        return [traj(ts, k) for k in orders]
+    ss, vs, us = par
+    path = traj._path
+    d1 = path(ss, 1) if any(k in (1, 2) for k in orders) else None
+    out = []
+    for k in orders:
+        if k == 0:
+            out.append(path(ss))
+        elif k == 1:
+            out.append(np.multiply(d1, vs[:, np.newaxis]))
+        elif k == 2:
+            out.append(np.multiply(path(ss, 2), vs[:, np.newaxis] ** 2) + np.multiply(d1, us[:, np.newaxis]))
+        else:
+            out.append(traj(ts, k))
+    return out
+
+
 @dataclass
 class ProcessTiming:
     """Samples of the retimed process stretch."""
@@ -182,8 +228,7 @@ def retime_process(
             )
         t = np.arange(m) / rate_hz
         te = np.minimum(t, duration)
-        Xd = traj(te, 1)
-        Xdd = traj(te, 2)
+        Xd, Xdd = _sample(traj, te, (1, 2))
         Xd[t > duration] = 0.0
         Xdd[t > duration] = 0.0
         qd, qdd = Xd[:, :n], Xdd[:, :n]
@@ -197,14 +242,14 @@ def retime_process(
             last_violation = f"sampled {which} of joint {j} exceeds its limit at t = {t[row]:.3f} s"
             grid_n = int(grid_n * 1.5)
             continue
-        X = traj(te)  # the positions only for an attempt that passes (traj is a pure function of t)
+        (X,) = _sample(traj, te, (0,))  # the positions only for an attempt that passes (a pure function of t)
         q = X[:, :n]
         s = X[:, n]
         sd = Xd[:, n]
         # time at which each waypoint's s is reached: invert the monotone s(t) on a fine grid
         tf = np.linspace(0.0, duration, max(10 * m, 2000))
         # evaluated in chunks (the same points): the whole grid at once would hold 10 m × (n + 1) values
-        sf = np.concatenate([traj(tf[i : i + _CHUNK])[:, n] for i in range(0, len(tf), _CHUNK)])
+        sf = np.concatenate([_sample(traj, tf[i : i + _CHUNK], (0,))[0][:, n] for i in range(0, len(tf), _CHUNK)])
         sf = np.maximum.accumulate(sf)
         wp_t = np.interp(s_wp, sf, tf)
         wp_t[0], wp_t[-1] = 0.0, duration
