@@ -39,12 +39,16 @@ def _counting(scene) -> dict:
     return counts
 
 
-@pytest.mark.parametrize("exact", [False, True])
-def test_closest_is_the_min_of_distances_bit_for_bit(demo, exact):
+@pytest.mark.parametrize("exact,cached", [(False, True), (True, True), (True, False)])
+def test_closest_is_the_min_of_distances_bit_for_bit(demo, exact, cached):
     """Along a walk of small joint steps and a few jumps (the cache at work, fresh and stale), on
     the demo cell's scene: the same pair and the same floats as min(distances()), for the
-    influence distance, a tight and an infinite ``within``; fewer pair queries."""
+    influence distance, a tight and an infinite ``within``; fewer pair queries. ``cached=False``:
+    without the distance cache (a robot with a non-revolute joint has no motion bounds)."""
     scene, robot = demo.scene, demo.robot
+    lipschitz = scene._lipschitz
+    if not cached:
+        scene._lipschitz = None
     rng = np.random.default_rng(7)
     q = robot.home.copy()
     counts = _counting(scene)
@@ -67,5 +71,7 @@ def test_closest_is_the_min_of_distances_bit_for_bit(demo, exact):
                 slow += n2 - n1
     finally:
         del scene._pair_distance
+        scene._lipschitz = lipschitz
+        scene.reset_cache()
     assert near > 20  # the walk does come within the influence distance
     assert fast < 0.7 * slow
