@@ -228,6 +228,8 @@ def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSetti
 
 def _dls(task, q, P, iterations, st):
     """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved)."""
+    from scipy.linalg.lapack import dpotrf, dpotrs  # loaded with toppra in any job
+
     n = task.n
     q = q.copy()
     history: list[float] = []
@@ -247,7 +249,10 @@ def _dls(task, q, P, iterations, st):
             return q, False, it, None
         Jr = ev.jacobian[:, :n]
         lam2 = 1e-6 + 1e-2 * float(e @ e)
-        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + lam2 * _I6, e)
+        chol, info = dpotrf(Jr @ Jr.T + lam2 * _I6)  # SPD: Cholesky (LAPACK, a fifth of np.linalg.solve's cost)
+        if info != 0:
+            return q, False, it, None
+        dq = Jr.T @ dpotrs(chol, e)[0]
         big = float(np.abs(dq).max())
         if big > 0.3:
             dq *= 0.3 / big
