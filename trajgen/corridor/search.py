@@ -24,6 +24,9 @@ first, at a coarser resolution, the way a planning graph does (ROS-Industrial De
    between two layers that no plausible motion joins) become failures of kind
    ``infeasible``, with the best margin any sample reached there and the limiting constraint.
 
+The search has two levels (:meth:`CorridorSettings.level`, :func:`search_levels`): a coarse one
+(fewer regular layers, fewer branches), tried first where it is coarser, and the fine one.
+
 It is a sampled search: "infeasible" means no configuration at the grid's resolution
 (``grid_deg`` for the virtual angles, three positions along virtual lengths, the IK branches
 found from the starts), which the report says.
