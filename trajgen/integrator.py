@@ -127,6 +127,14 @@ class IntegrationResult:
 #: Joint motion allowed per radian of the surface normal's own turn between two waypoints.
 TURN_ALLOWANCE = 2.0
 
+#: Criticality by which :meth:`NullSpaceIntegrator.settle` must improve its worst margin within
+#: its patience; a slower crawl (a start pressed against an obstacle) is over.
+SETTLE_PROGRESS = 1e-3
+
+#: Corrections without a 1 % smaller task error after which :meth:`NullSpaceIntegrator.converge`
+#: gives up before its iteration budget.
+CONVERGE_PATIENCE = 200
+
 
 def path_turn_allowance(poses: list[pin.SE3]) -> np.ndarray:
     """Per waypoint i (0 at the first), the joint step that the surface's own curvature demands
@@ -414,10 +422,21 @@ class NullSpaceIntegrator:
         ev = self.task.evaluate(q, P)
         active = None
         it = 0
+        best, since = math.inf, 0
         while it < iterations and not self._tight(ev, relaxed):
             q, _, active = self.step(q, P, relaxed, ev, null_steps is None or it < null_steps, q_ref)
             ev = self.task.evaluate(q, P)
             it += 1
+            # stalled: the null-space motion holds the error above the tolerance (a strong gain
+            # pressing against an obstacle); more corrections would not tighten it
+            err = ev.position_error / self.settings.tol_position + ev.orientation_error / max(
+                self.settings.tol_orientation, 1e-12)
+            if err < 0.99 * best:
+                best, since = err, 0
+            else:
+                since += 1
+                if since >= CONVERGE_PATIENCE:
+                    break
         return q, ev, it, active
 
     def _tight(self, ev: TaskEvaluation, relaxed: bool) -> bool:
@@ -469,7 +488,7 @@ class NullSpaceIntegrator:
             q, _, _ = self.step(q, P, False, ev)
             ev = self.task.evaluate(q, P)
             worst = worst_of(q, ev)
-            if worst < best - 1e-6:
+            if worst < best - SETTLE_PROGRESS:
                 best, since = worst, 0
             else:
                 since += 1
