@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from trajgen.build import build_setup
-from trajgen.corridor import CorridorSettings, choose_layers, search_corridor, solve_ik
+from trajgen.corridor import CorridorSettings, choose_layers, search_corridor, search_levels, solve_ik
 from trajgen.corridor.search import CorridorSearch, virtual_grid
 from trajgen.job import JobRequest, run_job
 
@@ -197,3 +197,35 @@ def test_first_layer_branches_come_from_a_cell_within_reach(tmp_path):
     c = search_corridor(s.integrator, s.poses, s.s_mm, starts)
     assert c.found
 
+
+
+def test_levels_coarse_first_on_a_loop_and_fine_only_on_a_raster():
+    """The coarse level runs first where it has at most 60 % of the fine level's layers (a
+    roughing loop), not on a raster, whose pass ends put a layer at every turn at both levels."""
+    loop = build_setup(JobRequest(cell=CELL, path=PATH, out=Path("unused")))
+    raster = build_setup(JobRequest(cell=ROOT / "cells" / "abb_finishing.yaml",
+                                    path=ROOT / "cad_samples" / "reference_last" / "spray.csv",
+                                    out=Path("unused"), tool="spray"))
+    assert search_levels(loop.poses) == ["coarse", "fine"]
+    assert search_levels(raster.poses) == ["fine"]
+    st = CorridorSettings()
+    co = st.level("coarse")
+    fine_n = len(choose_layers(loop.poses, st.max_layers, st.layer_turn, st.layer_cap))
+    coarse_n = len(choose_layers(loop.poses, co.max_layers, co.layer_turn, co.layer_cap))
+    assert coarse_n <= 0.6 * fine_n
+    with pytest.raises(ValueError):
+        st.level("medium")
+
+
+def test_always_mode_follows_the_coarse_corridor_on_the_demo(tmp_path):
+    """``global_search: always`` on the demo: the coarse level finds a corridor, the local stage
+    follows it to convergence, and the job's program is written (no fine search needed)."""
+    res = run_job(JobRequest(cell=CELL, path=PATH, out=tmp_path / "out", report_html=False,
+                             global_search="always"))
+    assert res.status == "ok" and res.exit_code == 0
+    gs = res.report["global_search"]
+    assert gs["stage"] == "corridor" and gs["diagnosis"] == ""
+    assert gs["corridor"]["found"] is True and gs["corridor"]["level"] == "coarse"
+    assert (tmp_path / "out" / "program.csv").is_file()
+    assert res.report["metrics"]["min_joint_margin_deg"] > 0.0
+    assert res.report["metrics"]["min_clearance_mm"] >= 5.0
