@@ -30,8 +30,9 @@ metrics.csv, and the program when it converged) to debug a failure::
     python bench/bench_robustness.py --case 7 --keep /tmp/rb
     trajgen run /tmp/rb/case_07/cell.yaml /tmp/rb/case_07/path.csv --out /tmp/rb/case_07/job
 
-``--case`` takes several indices (``--case 3 --case 8`` or ``--case 3,8``); with ``--case`` the
-results file is not written unless ``--out`` names one. ``--list`` prints which robot, path kind
+``--case`` takes several indices (``--case 3 --case 8`` or ``--case 3,8``); with ``--case`` (or
+``--seed``: the same design drawn from another seed) the results file is not written unless
+``--out`` names one. ``--list`` prints which robot, path kind
 and last each index draws, without running anything. ``--objectives joint_limits,clearance,singularity``
 overrides the cell's (default) objectives, for diagnosis only: the suite's figures are at the defaults.
 """
@@ -276,6 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", type=Path, help="write the case folders here and keep them (default: a temp folder)")
     ap.add_argument("--out", type=Path, help=f"results file (default {RESULTS.relative_to(ROOT)} for a full run)")
     ap.add_argument("--list", action="store_true", help="print what each case index draws and exit")
+    ap.add_argument("--seed", type=int, default=rc.SEED,
+                    help=f"draw the cases from another seed (default {rc.SEED}, the suite's): whether the "
+                    "defaults hold on cases no figure was measured on")
     ap.add_argument("--objectives", help="diagnosis only: override optimize.objectives (comma list, as "
                     "trajgen run --objectives); the suite's figures are at the default")
     args = ap.parse_args(argv)
@@ -290,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         print(HEADER, flush=True)
         for i in indices if indices is not None else range(rc.N_CASES):
-            case = rc.generate_case(i, root)
+            case = rc.generate_case(i, root, seed=args.seed)
             cases.append(case)
             rc.write_manifest(root, cases)
             row = run_case(case, root, objectives)
@@ -310,12 +314,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"case folders kept in {root}")
     summary = summarise(rows)
     print_summary(summary)
-    dst = args.out if args.out is not None else (RESULTS if indices is None else None)
+    default_run = indices is None and args.seed == rc.SEED
+    dst = args.out if args.out is not None else (RESULTS if default_run else None)
     if dst is not None:
         from trajgen.fileio import atomic_write_text
 
         dst.parent.mkdir(parents=True, exist_ok=True)
-        out = {**summary, "seed": rc.SEED, "objectives_override": objectives, "rows": rows}
+        out = {**summary, "seed": args.seed, "objectives_override": objectives, "rows": rows}
         atomic_write_text(dst, json.dumps(out, indent=1) + "\n")
         print(f"wrote {dst}")
     return 0
