@@ -51,6 +51,15 @@ def head_of_path(tmp_path: Path, src: Path, rows: int) -> Path:
     return out
 
 
+def rows_of_path(dst: Path, src: Path, rows: slice) -> Path:
+    """The waypoints ``rows`` of a path file (its header and column line kept), written to ``dst``."""
+    lines = src.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    body = [ln for ln in lines if ln and not ln.startswith("#")]
+    dst.write_text("\n".join(head + [body[0]] + body[1:][rows]) + "\n")
+    return dst
+
+
 def long_path(dst: Path, src: Path, laps: int = 3) -> Path:
     """``src``'s waypoints repeated ``laps`` times (a closed loop run round again): a job that takes
     many seconds, for tests that must catch a job while it runs (kills, timeouts)."""

@@ -9,40 +9,27 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import yaml
 
 from trajgen.build import build_setup
 from trajgen.corridor import CorridorSettings, choose_layers, search_corridor, search_levels, solve_ik
 from trajgen.corridor.search import CorridorSearch, virtual_grid
 from trajgen.job import JobRequest, run_job
 
+from .conftest import rows_of_path, write_cell_variant
+
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
 PATH = ROOT / "cad_samples" / "reference_last" / "roughing.csv"
 
 
-def _path_rows(src: Path, dst: Path, rows: slice) -> Path:
-    lines = src.read_text().splitlines()
-    head = [ln for ln in lines if ln.startswith("#")]
-    body = [ln for ln in lines if ln and not ln.startswith("#")]
-    dst.write_text("\n".join(head + [body[0]] + body[1:][rows]) + "\n")
-    return dst
-
-
 def _cell_copy(tmp: Path, extra_obstacles: list[dict] | None = None) -> Path:
-    d = yaml.safe_load(CELL.read_text())
-    d["robot"]["urdf"] = str((CELL.parent / d["robot"]["urdf"]).resolve())
-    d["workpiece"]["mesh"] = str((CELL.parent / d["workpiece"]["mesh"]).resolve())
-    d["obstacles"] += extra_obstacles or []
-    out = tmp / "cell.yaml"
-    out.write_text(yaml.safe_dump(d, sort_keys=False))
-    return out
+    return write_cell_variant(tmp, CELL, lambda d: d["obstacles"].extend(extra_obstacles or []))
 
 
 @pytest.fixture(scope="module")
 def demo_head(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("corridor")
-    path = _path_rows(PATH, tmp / "head.csv", slice(0, 80))
+    path = rows_of_path(tmp / "head.csv", PATH, slice(0, 80))
     return build_setup(JobRequest(cell=CELL, path=path, out=tmp / "out"))
 
 
@@ -116,7 +103,7 @@ def test_no_corridor_under_a_plate_is_infeasible_not_a_solver_failure(tmp_path):
     ``infeasible`` with the limiting constraint, writes no program, and exits 3."""
     plate = {"name": "guard_plate", "box_mm": [400, 400, 10], "pose": {"xyz": [650, 0, 445], "rpy_deg": [0, 0, 0]}}
     cell = _cell_copy(tmp_path, [plate])
-    path = _path_rows(PATH, tmp_path / "p.csv", slice(20, 32))
+    path = rows_of_path(tmp_path / "p.csv", PATH, slice(20, 32))
     res = run_job(JobRequest(cell=cell, path=path, out=tmp_path / "out", report_html=False))
     assert res.status == "not_converged" and res.exit_code == 3
     gs = res.report["global_search"]
@@ -149,7 +136,7 @@ def test_recovery_is_deterministic(demo_head):
 def test_global_only_baseline_runs_through_the_python_api(tmp_path):
     """The robustness suite's baseline mode (the sampled corridor alone, interpolated) is a
     request of the Python API: accepted there, and reported as its own stage."""
-    path = _path_rows(PATH, tmp_path / "head.csv", slice(0, 40))
+    path = rows_of_path(tmp_path / "head.csv", PATH, slice(0, 40))
     res = run_job(JobRequest(cell=CELL, path=path, out=tmp_path / "job", report_html=False, verify=False,
                              global_search="global_only"))
     gs = res.report["global_search"]

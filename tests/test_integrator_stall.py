@@ -16,7 +16,7 @@ from trajgen.build import build_setup
 from trajgen.integrator import CONVERGE_PATIENCE
 from trajgen.job import JobRequest
 
-from .conftest import write_cell_variant
+from .conftest import rows_of_path, write_cell_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -24,17 +24,10 @@ PATH = ROOT / "cad_samples" / "reference_last" / "roughing.csv"
 PLATE = {"name": "guard_plate", "box_mm": [400, 400, 10], "pose": {"xyz": [650, 0, 445], "rpy_deg": [0, 0, 0]}}
 
 
-def _rows(dst: Path, first: int, last: int) -> Path:
-    lines = PATH.read_text().splitlines()
-    head = [ln for ln in lines if ln.startswith("#")]
-    body = [ln for ln in lines if ln and not ln.startswith("#")]
-    dst.write_text("\n".join(head + [body[0]] + body[1:][first:last]) + "\n")
-    return dst
-
-
 def test_converge_gives_up_when_the_error_stalls(tmp_path):
     cell = write_cell_variant(tmp_path, CELL, lambda d: d["obstacles"].append(PLATE))
-    s = build_setup(JobRequest(cell=cell, path=_rows(tmp_path / "p.csv", 20, 32), out=tmp_path / "out"))
+    path = rows_of_path(tmp_path / "p.csv", PATH, slice(20, 32))
+    s = build_setup(JobRequest(cell=cell, path=path, out=tmp_path / "out"))
     integ = s.integrator
     budget = integ.settings.seed_iterations
     for qr in [s.robot.home, *s.robot_seeds]:
@@ -55,7 +48,8 @@ def test_settle_gives_up_a_crawl(tmp_path):
     from trajgen.integrator import SETTLE_PROGRESS
 
     cell = write_cell_variant(tmp_path, CELL, lambda d: d["obstacles"].append(PLATE))
-    s = build_setup(JobRequest(cell=cell, path=_rows(tmp_path / "p.csv", 20, 32), out=tmp_path / "out"))
+    path = rows_of_path(tmp_path / "p.csv", PATH, slice(20, 32))
+    s = build_setup(JobRequest(cell=cell, path=path, out=tmp_path / "out"))
     integ = s.integrator
     budget = integ.settings.seed_iterations
     q0 = np.concatenate([s.robot.home, s.qv_seeds[0]])
