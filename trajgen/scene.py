@@ -921,11 +921,7 @@ class CollisionScene:
 
     def min_distance(self, q_r: np.ndarray, exact: bool = False) -> PairDistance | None:
         """The closest checked pair over the whole scene (None if no pair is checked)."""
-        best = None
-        for pd in self.distances(q_r, within=math.inf, exact=exact):
-            if best is None or pd.distance < best.distance:
-                best = pd
-        return best
+        return self.closest(q_r, within=math.inf, exact=exact)
 
     def in_collision(self, q_r: np.ndarray) -> list[tuple[str, str]]:
         """Colliding pairs (a, b) at ``q_r`` by the exact geometry, each pair once.
