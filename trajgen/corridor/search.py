@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
+from ..contact import TaskEvaluation
 from ..failures import Failure, FailureKind, Quantity
 from ..objectives.base import StepContext
 from .graph import Layer, Solution, best_sequence, layer_edges
@@ -277,7 +278,7 @@ class _Sample:
     checked: bool = False  # clearance known
     clearance: float | None = None
     worst: tuple[float, str, str, float, float, str] | None = None  # (badness, kind, where, value, thr, unit)
-    ev: object | None = None  # the IK's last task evaluation at q (reused for the margins)
+    ev: TaskEvaluation | None = None  # the IK's last task evaluation at q (reused for the margins)
 
 
 class CorridorSearch:
@@ -296,11 +297,11 @@ class CorridorSearch:
         self.fcl_checks = 0
         self.ik_solves = 0
 
-    def _ik(self, q0: np.ndarray, P: pin.SE3, iterations: int):
-        """:func:`solve_ik` counted; the evaluation at a solution is kept in ``self.last_eval``."""
-        q, ok, it, self.last_eval = _dls(self.task, q0, P, iterations, self.st)
+    def _ik(self, q0: np.ndarray, P: pin.SE3, iterations: int) -> tuple[np.ndarray, bool, TaskEvaluation | None]:
+        """:func:`solve_ik`, counted: (q, converged, the task evaluation at a solution or None)."""
+        q, ok, _, ev = _dls(self.task, q0, P, iterations, self.st)
         self.ik_solves += 1
-        return q, ok, it
+        return q, ok, ev
 
     # -- margins of one sample ----------------------------------------------------------
     def _margins(self, smp: _Sample, P: pin.SE3, with_clearance: bool) -> None:
@@ -406,8 +407,8 @@ class CorridorSearch:
                 near = min(solved_q, key=lambda k: (float(np.abs(cells[k] - cells[c]).sum()), k))
                 q0 = solved_q[near].copy()
                 q0[n:] = cells[c]
-                q, ok, _ = self._ik(q0, P, st.ik_track_iterations)
-                grid[c].append(_Sample(q, ok, ev=self.last_eval))
+                q, ok, ev = self._ik(q0, P, st.ik_track_iterations)
+                grid[c].append(_Sample(q, ok, ev=ev))
                 if ok:
                     solved_q[c] = q
         return grid
@@ -449,9 +450,9 @@ class CorridorSearch:
                     guess[n:] = last_good[t][n:]
                 if rolls.size and turned:
                     guess = self._absorb(guess, P, rolls)
-                q, ok, _ = self._ik(guess, P, st.ik_track_iterations)
+                q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
                 if not ok and guess is not last_good[t]:
-                    q, ok, _ = self._ik(last_good[t], P, st.ik_track_iterations)
+                    q, ok, ev = self._ik(last_good[t], P, st.ik_track_iterations)
                 over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
                 if ok and over > st.track_limit_overrun:
                     # far outside the joint limits: a warm start only, and given up if it stays so
@@ -465,7 +466,7 @@ class CorridorSearch:
                 else:
                     before[t] = None
                     misses[t] += 1
-                row.append(_Sample(q, ok, ev=self.last_eval))
+                row.append(_Sample(q, ok, ev=ev))
             self._reseed(row, tracks, cells, P, last_good, before, misses, starts)
             samples.append(row)
         for li, row in enumerate(samples):
@@ -586,10 +587,7 @@ class CorridorSearch:
                 continue
             for g in guesses:
                 q0 = np.concatenate([g, cells[c]])
-                if live:
-                    q, ok, _ = self._ik(q0, P, st.ik_track_iterations)
-                else:
-                    q, ok, _ = self._ik(q0, P, st.ik_iterations)
+                q, ok, _ = self._ik(q0, P, st.ik_track_iterations if live else st.ik_iterations)
                 if ok:
                     q[:n] = nearest_turn(_wrap_into(q[:n], rob.lower, rob.upper), g, rob.lower, rob.upper)
                     row[t] = _Sample(q, True)
@@ -672,10 +670,10 @@ class CorridorSearch:
         m = (wa + wb) // 2
         a = (m - wa) / (wb - wa)
         q0 = (1.0 - a) * qa + a * qb
-        q, ok, _ = self._ik(q0, poses[m], st.ik_track_iterations)
+        q, ok, ev = self._ik(q0, poses[m], st.ik_track_iterations)
         if not ok or float(np.abs(q[: self.n] - q0[: self.n]).max()) > 0.5 * jump + math.radians(2.0):
             return None
-        smp = _Sample(q, True, ev=self.last_eval)
+        smp = _Sample(q, True, ev=ev)
         self._margins(smp, poses[m], with_clearance=True)
         if smp.hard:
             return None
