@@ -429,8 +429,7 @@ class NullSpaceIntegrator:
             it += 1
             # stalled: the null-space motion holds the error above the tolerance (a strong gain
             # pressing against an obstacle); more corrections would not tighten it
-            err = ev.position_error / self.settings.tol_position + ev.orientation_error / max(
-                self.settings.tol_orientation, 1e-12)
+            err = self._error_ratio(ev)
             if err < 0.99 * best:
                 best, since = err, 0
             else:
@@ -496,11 +495,15 @@ class NullSpaceIntegrator:
         q, ev, _, _ = self.converge(q, P, iterations)
         return q, ev
 
-    def _score(self, q: np.ndarray, ev: TaskEvaluation) -> float:
-        """Larger is better: tracked, then the smallest margin (1 − criticality)."""
-        err = ev.position_error / self.settings.tol_position + ev.orientation_error / max(
+    def _error_ratio(self, ev: TaskEvaluation) -> float:
+        """The task error in tolerances: position / tol_position + orientation / tol_orientation."""
+        return ev.position_error / self.settings.tol_position + ev.orientation_error / max(
             self.settings.tol_orientation, 1e-12
         )
+
+    def _score(self, q: np.ndarray, ev: TaskEvaluation) -> float:
+        """Larger is better: tracked, then the smallest margin (1 − criticality)."""
+        err = self._error_ratio(ev)
         margins = self.measure(q, ev)
         worst = max((m.criticality for m in margins.values()), default=0.0)
         return -(max(0.0, err - 1.0)) * 10.0 - worst
