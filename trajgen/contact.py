@@ -51,6 +51,14 @@ class TaskEvaluation:
         return math.hypot(*self.error[3:].tolist())
 
 
+@dataclass(frozen=True)
+class HeldTool:
+    """The tool side of the contact task at fixed virtual joints (:meth:`ContactTask.held_tool`)."""
+
+    VC: pin.SE3  # V(q_v) · C: the tool target frame in the tool frame
+    JT_v: np.ndarray  # (6, n_v) Ad(C⁻¹) J_v: T's body Jacobian columns of the virtual joints
+
+
 class ContactTask:
     """The contact between the workpiece path and the tool surface.
 
@@ -96,15 +104,32 @@ class ContactTask:
     def dof(self) -> int:
         return self.n + self.nv
 
-    def evaluate(self, q: np.ndarray, P: pin.SE3) -> TaskEvaluation:
-        """Error and task Jacobian at q for the waypoint pose P (workpiece_T_contact, m)."""
+    def held_tool(self, qv: np.ndarray) -> HeldTool:
+        """The tool side of the task at fixed virtual joints q_v, for :meth:`evaluate`'s ``held``.
+
+        A solve that holds q_v (the corridor search's IK) evaluates the task many times at the
+        same q_v: the tool's frame V(q_v)·C and its Jacobian columns are then computed once.
+        """
+        V, Jv = self.tool.frame_and_jacobian(qv)
+        return HeldTool(V * self.C, self._Cinv_action @ Jv)
+
+    def evaluate(self, q: np.ndarray, P: pin.SE3, held: HeldTool | None = None) -> TaskEvaluation:
+        """Error and task Jacobian at q for the waypoint pose P (workpiece_T_contact, m).
+
+        ``held`` (from :meth:`held_tool` at this q's q_v) reuses the tool side; the result is
+        the same, bit for bit.
+        """
         n, nv = self.n, self.nv
         qr, qv = q[:n], q[n:]
-        V, Jv = self.tool.frame_and_jacobian(qv)
-        VC = V * self.C
         JT = np.zeros((6, n + nv))
         JF = np.zeros((6, n + nv))
-        JT[:, n:] = self._Cinv_action @ Jv
+        if held is None:
+            V, Jv = self.tool.frame_and_jacobian(qv)
+            VC = V * self.C
+            JT[:, n:] = self._Cinv_action @ Jv
+        else:
+            VC = held.VC
+            JT[:, n:] = held.JT_v
         if self.robot_holds == "workpiece":
             X = self.holder_mount * P
             F, JF[:, :n] = self.robot.attached_frame_jacobian(qr, X)

@@ -236,9 +236,10 @@ def _dls(task, q, P, iterations, st):
 
     n = task.n
     q = q.copy()
+    held = task.held_tool(q[n:])  # q_v does not change in the solve
     history: list[float] = []
     for it in range(iterations + 1):
-        ev = task.evaluate(q, P)
+        ev = task.evaluate(q, P, held)
         e = ev.error
         pe = math.sqrt(float(e[:3] @ e[:3]))
         oe = math.sqrt(float(e[3:] @ e[3:]))
@@ -349,7 +350,7 @@ class CorridorSearch:
                     worst = (b, FailureKind.SINGULARITY, v.where, v.margin, v.threshold, Quantity.NUMBER)
         if with_clearance and self.clearance is not None:
             self.fcl_checks += 1
-            ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
+            ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False, need_value=False)  # margin only
             v = self.clearance.evaluate(ctx)
             smp.checked = True
             smp.clearance = v.margin
