@@ -115,8 +115,8 @@ def test_augmented_jacobian_matches_finite_differences(pa10, mode, name):
         # random configurations put the relative rotation anywhere up to π, where log6 bends fast:
         # the central difference (h = 1e-6) is then good to a few 1e-7
         np.testing.assert_allclose(ev.jacobian, Jfd, atol=5e-6)
-        # the tool side held (the corridor's IK at fixed q_v): the same evaluation, bit for bit
-        held = task.held_tool(qv)
+        # q_v and P held (the corridor's IK): the same evaluation, bit for bit
+        held = task.hold(qv, P)
         ev_held = task.evaluate(q, P, held)
         np.testing.assert_array_equal(ev_held.error, ev.error)
         np.testing.assert_array_equal(ev_held.jacobian, ev.jacobian)

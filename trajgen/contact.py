@@ -52,11 +52,13 @@ class TaskEvaluation:
 
 
 @dataclass(frozen=True)
-class HeldTool:
-    """The tool side of the contact task at fixed virtual joints (:meth:`ContactTask.held_tool`)."""
+class HeldTask:
+    """The parts of the contact task that stay fixed while q_v and P are held (:meth:`ContactTask.hold`)."""
 
-    VC: pin.SE3  # V(q_v) · C: the tool target frame in the tool frame
     JT_v: np.ndarray  # (6, n_v) Ad(C⁻¹) J_v: T's body Jacobian columns of the virtual joints
+    placement: pin.SE3  # the frame carried by the flange: mount · P (workpiece) or mount · V · C (tool)
+    placement_inv_action: np.ndarray  # Ad(placement⁻¹), which carries the flange Jacobian to it
+    fixed: pin.SE3  # the frame the robot does not move: T = Tool · V · C (workpiece) or F = wp · P (tool)
 
 
 class ContactTask:
@@ -104,40 +106,47 @@ class ContactTask:
     def dof(self) -> int:
         return self.n + self.nv
 
-    def held_tool(self, qv: np.ndarray) -> HeldTool:
-        """The tool side of the task at fixed virtual joints q_v, for :meth:`evaluate`'s ``held``.
+    def hold(self, qv: np.ndarray, P: pin.SE3) -> HeldTask:
+        """The task's parts at fixed virtual joints q_v and waypoint pose P, for :meth:`evaluate`.
 
-        A solve that holds q_v (the corridor search's IK) evaluates the task many times at the
-        same q_v: the tool's frame V(q_v)·C and its Jacobian columns are then computed once.
+        A solve that holds q_v at one waypoint (the corridor search's IK) evaluates the task many
+        times with only q_r changing: the tool frame V(q_v)·C, its Jacobian columns and the frames
+        that do not move with the robot are then computed once.
         """
-        V, Jv = self.tool.frame_and_jacobian(qv)
-        return HeldTool(V * self.C, self._Cinv_action @ Jv)
+        return HeldTask(*self._held_parts(qv, P))
 
-    def evaluate(self, q: np.ndarray, P: pin.SE3, held: HeldTool | None = None) -> TaskEvaluation:
+    def _held_parts(self, qv: np.ndarray, P: pin.SE3) -> tuple[np.ndarray, pin.SE3, np.ndarray, pin.SE3]:
+        V, Jv = self.tool.frame_and_jacobian(qv)
+        VC = V * self.C
+        if self.robot_holds == "workpiece":
+            placement, fixed = self.holder_mount * P, self.fixed_pose * VC
+        else:
+            placement, fixed = self.holder_mount * VC, self.fixed_pose * P
+        return self._Cinv_action @ Jv, placement, placement.inverse().action, fixed
+
+    def evaluate(self, q: np.ndarray, P: pin.SE3, held: HeldTask | None = None) -> TaskEvaluation:
         """Error and task Jacobian at q for the waypoint pose P (workpiece_T_contact, m).
 
-        ``held`` (from :meth:`held_tool` at this q's q_v) reuses the tool side; the result is
-        the same, bit for bit.
+        ``held`` (:meth:`hold` at this q's q_v and this P) reuses the parts that do not depend
+        on q_r; the result is the same, bit for bit.
         """
         n, nv = self.n, self.nv
-        qr, qv = q[:n], q[n:]
+        qr = q[:n]
+        if held is None:
+            JT_v, placement, placement_inv_action, fixed = self._held_parts(q[n:], P)
+        else:
+            JT_v, placement = held.JT_v, held.placement
+            placement_inv_action, fixed = held.placement_inv_action, held.fixed
         JT = np.zeros((6, n + nv))
         JF = np.zeros((6, n + nv))
-        if held is None:
-            V, Jv = self.tool.frame_and_jacobian(qv)
-            VC = V * self.C
-            JT[:, n:] = self._Cinv_action @ Jv
-        else:
-            VC = held.VC
-            JT[:, n:] = held.JT_v
+        JT[:, n:] = JT_v
+        moved, J_moved = self.robot.attached_frame_jacobian(qr, placement, placement_inv_action)
         if self.robot_holds == "workpiece":
-            X = self.holder_mount * P
-            F, JF[:, :n] = self.robot.attached_frame_jacobian(qr, X)
-            T = self.fixed_pose * VC
+            F, T = moved, fixed
+            JF[:, :n] = J_moved
         else:
-            Y = self.holder_mount * VC
-            T, JT[:, :n] = self.robot.attached_frame_jacobian(qr, Y)
-            F = self.fixed_pose * P
+            F, T = fixed, moved
+            JT[:, :n] = J_moved
         M = F.actInv(T)
         e = pin.log6(M).vector
         Jlog = pin.Jlog6(M)

@@ -89,14 +89,17 @@ class Robot:
         return self.base * oMf, J
 
     def attached_frame_jacobian(
-        self, q: np.ndarray, placement: pin.SE3
+        self, q: np.ndarray, placement: pin.SE3, placement_inv_action: np.ndarray | None = None
     ) -> tuple[pin.SE3, np.ndarray]:
         """World pose of frame ``flange · placement`` and its body Jacobian.
 
-        J_P = Ad(placement⁻¹) · J_flange (body Jacobians of rigidly attached frames).
+        J_P = Ad(placement⁻¹) · J_flange (body Jacobians of rigidly attached frames);
+        ``placement_inv_action`` is Ad(placement⁻¹) when the caller has it already.
         """
         oMf, Jf = self.flange_jacobian(q)
-        return oMf * placement, placement.inverse().action @ Jf
+        if placement_inv_action is None:
+            placement_inv_action = placement.inverse().action
+        return oMf * placement, placement_inv_action @ Jf
 
     def flange_pose(self, q: np.ndarray) -> pin.SE3:
         """World pose of the flange."""

@@ -211,9 +211,6 @@ def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ..
 # ---------------------------------------------------------------------------------------
 
 
-_I6 = np.eye(6)
-
-
 def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSettings) -> tuple[np.ndarray, bool, int]:
     """Damped least squares on the robot joints, q_v held: Δq_r = J_rᵀ(J_r J_rᵀ + λ²I)⁻¹ e.
 
@@ -236,13 +233,14 @@ def _dls(task, q, P, iterations, st):
 
     n = task.n
     q = q.copy()
-    held = task.held_tool(q[n:])  # q_v does not change in the solve
+    held = task.hold(q[n:], P)  # q_v and P do not change in the solve
     history: list[float] = []
     for it in range(iterations + 1):
         ev = task.evaluate(q, P, held)
         e = ev.error
-        pe = math.sqrt(float(e[:3] @ e[:3]))
-        oe = math.sqrt(float(e[3:] @ e[3:]))
+        e0, e1, e2, e3, e4, e5 = e.tolist()  # (Python floats: cheaper than numpy's for six numbers)
+        pe = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        oe = math.sqrt(e3 * e3 + e4 * e4 + e5 * e5)
         if pe <= st.ik_position_tol and oe <= st.ik_orientation_tol:
             return q, True, it, ev
         if it == iterations:
@@ -254,11 +252,13 @@ def _dls(task, q, P, iterations, st):
             return q, False, it, None
         Jr = ev.jacobian[:, :n]
         lam2 = 1e-6 + 1e-2 * float(e @ e)
-        chol, info = dpotrf(Jr @ Jr.T + lam2 * _I6)  # SPD: Cholesky (LAPACK, a fifth of np.linalg.solve's cost)
+        A = Jr @ Jr.T
+        A.flat[::7] += lam2  # + λ²I
+        chol, info = dpotrf(A)  # SPD: Cholesky (LAPACK, a fifth of np.linalg.solve's cost)
         if info != 0:
             return q, False, it, None
         dq = Jr.T @ dpotrs(chol, e)[0]
-        big = float(np.abs(dq).max())
+        big = max(map(abs, dq.tolist()))
         if big > 0.3:
             dq *= 0.3 / big
         q[:n] += dq
