@@ -107,3 +107,20 @@ def test_a_layer_without_samples_has_no_sequence():
     layers = [Layer(0, np.zeros((2, 1)), np.zeros(2)), Layer(1, np.zeros((0, 1)), np.zeros(0))]
     sol = best_sequence(layers, [np.zeros((2, 0))])
     assert sol.indices is None and sol.reached == 0
+
+
+def test_a_free_roll_is_compared_modulo_a_turn():
+    """A roll a whole turn (and a little) away is the same configuration a little away: with its
+    period the edge exists and costs the little difference; without, the reach refuses it."""
+    qa = np.array([[0.1, 3.0]])  # (robot joint, roll)
+    qb = np.array([[0.15, 3.0 + 2 * math.pi + 0.2], [0.15, 3.0 - 2 * math.pi - 0.3], [0.15, 3.0 + math.pi + 0.1]])
+    reach = np.array([0.2, 0.5])
+    weight = np.array([1.0, 0.5])
+    plain = edges(qa, qb, reach, weight)
+    assert np.isinf(plain).all()
+    wrapped = edges(qa, qb, reach, weight, period=np.array([0.0, 2 * math.pi]))
+    assert wrapped[0, 0] == pytest.approx(0.05**2 + 0.5 * 0.2**2)
+    assert wrapped[0, 1] == pytest.approx(0.05**2 + 0.5 * 0.3**2)
+    assert np.isinf(wrapped[0, 2])  # π + 0.1 away modulo a turn is still π − 0.1 > reach
+    # a period on the robot joint only leaves the roll's raw difference: no edge
+    assert np.isinf(edges(qa, qb, reach, weight, period=np.array([2 * math.pi, 0.0]))).all()

@@ -44,6 +44,16 @@ def test_layers_keep_the_ends_and_follow_fast_turns():
     assert max(turned) <= 21.0
 
 
+def test_layers_for_a_free_roll_follow_the_normal_only():
+    """With a free roll about the normal, a turn about the normal (a raster's pass end) spends no
+    layer; a turn of the normal itself does, as without."""
+    about_n = [pin.SE3(pin.exp3(np.array([0.0, 0.0, math.radians(10.0 * i)])), np.zeros(3)) for i in range(40)]
+    assert choose_layers(about_n, max_layers=3, turn=math.radians(20.0), free_roll=True) == [0, 20, 39]
+    assert len(choose_layers(about_n, max_layers=3, turn=math.radians(20.0), cap=64)) > 10
+    tilt = [pin.SE3(pin.exp3(np.array([math.radians(3.0 * i), 0.0, 0.0])), np.zeros(3)) for i in range(50)]
+    assert choose_layers(tilt, 5, math.radians(20.0), free_roll=True) == choose_layers(tilt, 5, math.radians(20.0))
+
+
 def test_virtual_grid_spans_the_ranges_within_the_cell_budget():
     """Angular joints on a grid from limit to limit; a full turn is not sampled twice."""
     st = CorridorSettings(max_cells=30)

@@ -58,17 +58,29 @@ class Solution:
     reached: int
 
 
-def edges(qa: np.ndarray, qb: np.ndarray, reach: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """Edge costs between two layers, (Sa, Sb): Σ_j w_j Δq_j², ``inf`` where some |Δq_j| > reach_j."""
+def edges(qa: np.ndarray, qb: np.ndarray, reach: np.ndarray, weight: np.ndarray,
+          period: np.ndarray | None = None) -> np.ndarray:
+    """Edge costs between two layers, (Sa, Sb): Σ_j w_j Δq_j², ``inf`` where some |Δq_j| > reach_j.
+
+    ``period`` (dof,): where > 0, Δq_j is taken modulo it, into (−period/2, period/2] (a free
+    roll, whose values a whole turn apart are the same configuration).
+    """
     d = qb[None, :, :] - qa[:, None, :]
+    if period is not None:
+        per = np.asarray(period, dtype=float)
+        cols = np.flatnonzero(per > 0.0)
+        if cols.size:
+            p = per[cols]
+            d[:, :, cols] = d[:, :, cols] - p * np.ceil((d[:, :, cols] - 0.5 * p) / p)
     ok = np.all(np.abs(d) <= reach[None, None, :], axis=2)
     cost = np.einsum("abj,j->ab", d * d, weight)
     return np.where(ok, cost, np.inf)
 
 
-def layer_edges(layers: list[Layer], reach: list[np.ndarray], weight: np.ndarray) -> list[np.ndarray]:
+def layer_edges(layers: list[Layer], reach: list[np.ndarray], weight: np.ndarray,
+                period: np.ndarray | None = None) -> list[np.ndarray]:
     """:func:`edges` between every pair of neighbouring layers (``reach[l]``: between l and l + 1)."""
-    return [edges(layers[li].q, layers[li + 1].q, reach[li], weight) for li in range(len(layers) - 1)]
+    return [edges(layers[li].q, layers[li + 1].q, reach[li], weight, period) for li in range(len(layers) - 1)]
 
 
 def best_sequence(layers: list[Layer], edge_costs: list[np.ndarray]) -> Solution:

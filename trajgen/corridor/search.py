@@ -140,11 +140,17 @@ class Corridor:
 # ---------------------------------------------------------------------------------------
 
 
-def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float, cap: int | None = None) -> list[int]:
+def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float, cap: int | None = None,
+                  free_roll: bool = False) -> list[int]:
     """Waypoint indices of the layers: every k-th, plus where the frame turns fast; ends included.
 
     At most ``cap`` layers (default 2 · ``max_layers``): on a path that turns a lot (a raster's
     pass ends) the turn bound grows until the insertions fit.
+    ``free_roll``: the tool has a free roll about the contact normal (a round brush's θ, which
+    the search turns with the frame, :meth:`CorridorSearch._absorb`), so only the normal's own
+    turn asks the robot to move: the turn is measured between the frames' z axes. A raster's
+    pass end (180° about the normal) then spends no layers, which go where the surface
+    curves instead (the toe's front, 10–15° per waypoint).
     """
     cap = 2 * max_layers if cap is None else cap
     m = len(poses)
@@ -153,6 +159,7 @@ def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float, cap: int |
     k = max(1, math.ceil((m - 1) / max(1, max_layers - 1)))
     regular = set(range(0, m, k)) | {m - 1}
     R = [p.rotation for p in poses]
+    Z = [r[:, 2] for r in R]
     while True:
         chosen = set(regular)
         last = 0
@@ -160,7 +167,10 @@ def choose_layers(poses: list[pin.SE3], max_layers: int, turn: float, cap: int |
             if i in chosen:
                 last = i
                 continue
-            ang = float(np.linalg.norm(pin.log3(R[last].T @ R[i])))
+            if free_roll:
+                ang = math.acos(max(-1.0, min(1.0, float(Z[last] @ Z[i]))))
+            else:
+                ang = float(np.linalg.norm(pin.log3(R[last].T @ R[i])))
             if ang > turn:
                 chosen.add(i)
                 last = i
@@ -418,7 +428,9 @@ class CorridorSearch:
         """Run the search over the whole path (``starts``: robot configurations to begin IK from)."""
         t0 = time.perf_counter()
         st, n, tool = self.st, self.n, self.task.tool
-        wps = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap)
+        # free rolls (a virtual joint of a full turn: the brush's θ) follow the frame's turns
+        rolls = n + free_rolls(tool)
+        wps = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll=bool(rolls.size))
         cells, steps = virtual_grid(tool.lower, tool.upper, tuple(tool.prismatic), st)
         grid = self._first_layer(poses[wps[0]], starts, cells)
         # continuation along the layers: (cell, branch) tracks
@@ -428,10 +440,6 @@ class CorridorSearch:
         before: list[np.ndarray | None] = [None] * len(tracks)  # the track's solution one layer earlier
         misses = [0 if s.solved else 1 for s in samples[0]]
         rob_lo, rob_hi = self.task.robot.lower, self.task.robot.upper
-        # free rolls (a virtual joint of a full turn: the brush's θ) follow the frame's turns
-        vlo, vhi = np.asarray(tool.lower, dtype=float), np.asarray(tool.upper, dtype=float)
-        rolls = np.array([n + j for j in range(tool.n)
-                          if not tool.prismatic[j] and vhi[j] - vlo[j] >= 2 * math.pi - 1e-9], dtype=int)
         for li in range(1, len(wps)):
             P = poses[wps[li]]
             turned = float(np.linalg.norm(pin.log3(poses[wps[li - 1]].rotation.T @ P.rotation))) > st.roll_turn
@@ -498,7 +506,12 @@ class CorridorSearch:
             r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach)) + turn), rv])
             reach.append(r)
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
-        E = layer_edges(self._layers(samples, wps), reach, weight) if tracks else []
+        # a free roll's values a whole turn apart are one configuration (the brush is round): the
+        # continuation keeps each roll inside its range by whole turns, and edges compare rolls
+        # modulo a turn
+        self.period = np.zeros(n + tool.n)
+        self.period[rolls] = 2 * math.pi
+        E = layer_edges(self._layers(samples, wps), reach, weight, self.period) if tracks else []
         self.exhausted = False
         sol, rounds = self._lazy_solve(samples, wps, poses, E)
         stats = {
@@ -524,10 +537,22 @@ class CorridorSearch:
             stats["seconds"] = round(time.perf_counter() - t0, 3)
             cw = [w for w, _ in pts]
             q = np.array([qq for _, qq in pts])
+            for k in range(1, len(q)):  # the rolls continuous along the corridor
+                q[k] = self._unwrapped(q[k - 1], q[k])
             return Corridor(True, cw, s_mm[cw].astype(float), q, [], stats, margins)
         failures = self._diagnose(samples, wps, poses, s_mm, E)
         stats["seconds"] = round(time.perf_counter() - t0, 3)
         return Corridor(False, wps, s_mm[wps].astype(float), None, failures, stats)
+
+    def _unwrapped(self, ref: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """q with its free rolls moved by whole turns to the values nearest ``ref``'s."""
+        per = self.period
+        cols = np.flatnonzero(per > 0.0)
+        if not cols.size:
+            return q
+        out = q.copy()
+        out[cols] -= per[cols] * np.round((q[cols] - ref[cols]) / per[cols])
+        return out
 
     def _absorb(self, q: np.ndarray, P: pin.SE3, rolls: np.ndarray) -> np.ndarray:
         """The guess with its free rolls turned to take up the frame's turn, the robot held.
@@ -644,7 +669,9 @@ class CorridorSearch:
                 key = (li, a, b)
                 if key in self.via or key in bad_edges:
                     continue
-                via = self._validate_edge(samples[li][a].q, samples[li + 1][b].q, wps[li], wps[li + 1], poses, 0)
+                qa = samples[li][a].q
+                via = self._validate_edge(qa, self._unwrapped(qa, samples[li + 1][b].q), wps[li], wps[li + 1],
+                                          poses, 0)
                 if via is None:
                     bad_edges.add(key)
                     E[li][a, b] = np.inf
@@ -715,10 +742,14 @@ class CorridorSearch:
             sol2 = best_sequence(self._layers(samples, wps), E)
             a = max(sol2.reached, 0)
             b = min(a + 1, len(wps) - 1)
-            # the path's own turn per waypoint there: beyond max_joint_step, no motion within the
-            # cell's joint-step rule can follow it (a path to resample finer, or a rule to loosen)
-            turn = max((float(np.linalg.norm(pin.log3(poses[i].rotation.T @ poses[i + 1].rotation)))
-                        for i in range(wps[a], wps[b])), default=0.0)
+            # the path's own turn per waypoint there, about the normal (the integrator's allowance
+            # covers the normal's own turn, and a free roll any turn about it): beyond
+            # max_joint_step, no motion within the cell's joint-step rule can follow it (a path to
+            # resample finer, or a rule to loosen)
+            turn = 0.0
+            if not (self.period > 0.0).any():
+                turn = max((abs(float(pin.log3(poses[i].rotation.T @ poses[i + 1].rotation)[2]))
+                            for i in range(wps[a], wps[b])), default=0.0)
             mjs = self.integ.settings.max_joint_step
             if turn > mjs:
                 where, value, thr, unit = "path turn", turn, mjs, Quantity.ANGLE
@@ -765,17 +796,27 @@ def _wrap_into(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return q
 
 
-def search_levels(poses: list[pin.SE3], settings: CorridorSettings | None = None) -> list[str]:
+def free_rolls(tool) -> np.ndarray:
+    """Indices (among the virtual joints) of the tool's free rolls: angular joints of a full turn
+    or more (a round brush's or a spray cone's θ about its axis, the contact normal)."""
+    lo, hi = np.asarray(tool.lower, dtype=float), np.asarray(tool.upper, dtype=float)
+    return np.array([j for j in range(tool.n) if not tool.prismatic[j] and hi[j] - lo[j] >= 2 * math.pi - 1e-9],
+                    dtype=int)
+
+
+def search_levels(poses: list[pin.SE3], settings: CorridorSettings | None = None, free_roll: bool = False
+                  ) -> list[str]:
     """The levels worth searching, in order: ``["coarse", "fine"]`` when the coarse level has at
     most 60 % of the fine level's layers, else ``["fine"]``.
 
     A path that turns fast everywhere (a raster: a layer at each pass end) has nearly as many
     layers at both levels; there the coarse level costs as much and finds less.
+    ``free_roll``: as for :func:`choose_layers` (the tool has a free roll about the normal).
     """
     st = settings or CorridorSettings()
-    fine = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap)
+    fine = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll)
     co = st.level("coarse")
-    coarse = choose_layers(poses, co.max_layers, co.layer_turn, co.layer_cap)
+    coarse = choose_layers(poses, co.max_layers, co.layer_turn, co.layer_cap, free_roll)
     return ["coarse", "fine"] if len(coarse) <= 0.6 * len(fine) else ["fine"]
 
 
