@@ -21,10 +21,10 @@ POLISHING = ROOT / "cad_samples" / "reference_last" / "polishing.csv"
 
 
 def test_knots_lie_on_the_path_and_the_program_passes_them(tmp_path):
-    """On the roller polishing's first pass end (joint steps of tens of degrees between two
-    waypoints): about one knot per KNOT_STEP of the largest joint step, strictly between the
-    waypoints of those intervals only; the retimed program passes through every knot, where the
-    spline without them cuts across."""
+    """On the roller polishing's first passes (joints 4 and 6 step by up to 22° between two
+    waypoints where the wrist passes near joint 5 = 0 over the toe cap): about one knot per
+    KNOT_STEP of the largest joint step, strictly between the waypoints of those intervals only;
+    the retimed program passes through every knot, where the spline without them cuts across."""
     setup = build_setup(JobRequest(CELL, head_of_path(tmp_path, POLISHING, 130), tmp_path / "o", tool="roller"))
     res = plan(setup).result
     assert res.converged
@@ -32,7 +32,7 @@ def test_knots_lie_on_the_path_and_the_program_passes_them(tmp_path):
     Q = res.q
     steps = np.abs(np.diff(Q[:, :n], axis=0)).max(axis=1)
     big = np.nonzero(steps > KNOT_STEP)[0]
-    assert len(big) > 0  # the pass end is there
+    assert len(big) > 0  # the wrist's swings over the toe cap are there
     s_b, q_b = between_knots(setup, Q)
     expected = int(sum(math.ceil(st / KNOT_STEP) - 1 for st in steps[big]))
     assert 0 < len(s_b) <= expected and len(s_b) >= 0.9 * expected

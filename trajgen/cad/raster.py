@@ -196,6 +196,9 @@ def raster_path(
     rotary brush, which have no freedom about the normal: their surface velocity then stays
     aligned with the passes and the tool's spin simply runs against the travel on the return
     passes; a connecting move slides along the roller). ``pass`` is recorded in the header.
+    With ``pass`` a pass's feed is taken along that pass alone (its ends do not see the
+    connecting moves), and a connecting move turns the feed about the normal from the ending
+    pass's last direction to the next pass's first one by arc length (:func:`_pass_feed`).
     """
     if feed not in ("travel", "pass"):
         raise InputError(f"feed must be 'travel' or 'pass', got '{feed}'", file, key="feed")
@@ -257,6 +260,7 @@ def _raster(
         )
     pieces = []
     signs = []  # +1 / −1: a pass point (the pass's sense vs. travel); 0: a connecting move
+    owners = []  # the pass a point belongs to; −1: a connecting move
     for k, p in enumerate(passes):
         p = p if k % 2 == 0 else p[::-1]
         if pieces:
@@ -267,10 +271,13 @@ def _raster(
                 link = a + np.linspace(0, 1, n + 1)[1:-1, None] * (b - a)
                 pieces.append(surface.project(link)[0])
                 signs.append(np.zeros(len(link)))
+                owners.append(np.full(len(link), -1))
         pieces.append(p)
         signs.append(np.full(len(p), 1.0 if k % 2 == 0 else -1.0))
+        owners.append(np.full(len(p), k))
     pts = np.vstack(pieces)
     sign = np.concatenate(signs)
+    owner = np.concatenate(owners)
     pts, _, _ = surface.project(pts)
     keep = [0]
     for i in range(1, len(pts)):
@@ -278,21 +285,12 @@ def _raster(
             keep.append(i)
     pts = pts[keep]
     sign = sign[keep]
+    owner = owner[keep]
     normals = surface.normals(pts, ROBUST_FOOTPRINT_MM if robust else NORMAL_SMOOTHING_MM)
-    t = np.gradient(pts, axis=0)
     if feed == "pass":
-        t = t / np.linalg.norm(t, axis=1)[:, None]
-        on_pass = np.flatnonzero(sign != 0)
-        t[on_pass] *= sign[on_pass, None]
-        # a connecting move blends the oriented feed directions of the pass ends it joins
-        for i in np.flatnonzero(sign == 0):
-            prev = on_pass[on_pass < i]
-            nxt = on_pass[on_pass > i]
-            a = t[prev[-1]] if len(prev) else t[nxt[0]]
-            b = t[nxt[0]] if len(nxt) else a
-            w = 0.5 if not (len(prev) and len(nxt)) else (i - prev[-1]) / (nxt[0] - prev[-1])
-            t[i] = (1.0 - w) * a + w * b
-    tangents = orthonormal_tangents(t, normals)
+        tangents = _pass_feed(pts, normals, sign, owner)
+    else:
+        tangents = orthonormal_tangents(np.gradient(pts, axis=0), normals)
     m = len(pts)
     header = {
         "operation": f"raster_{region}",
@@ -315,3 +313,51 @@ def _raster(
         tilt_tol_deg=None if tilt_tol_deg is None else np.full(m, float(tilt_tol_deg)),
         header=header,
     )
+
+
+def _pass_feed(pts: np.ndarray, normals: np.ndarray, sign: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Feed directions of a ``feed="pass"`` raster: unit tangents, orthogonal to the normals.
+
+    On a pass (``owner`` ≥ 0, consecutive points with one owner): the direction of travel
+    along that pass alone (central differences, one-sided at the pass's ends, so a pass end
+    does not see the connecting move), times ``sign`` (−1 on the return passes). On a
+    connecting move (``owner`` −1) between the last point a of one pass and the first point b
+    of the next: the feed at a turned about the point's normal towards the feed at b (both
+    projected on the point's tangent plane) by the share of the arc length a → point in the
+    arc length a → b. Each connecting point then turns the frame about the normal by its
+    share of the angle between the two pass ends' feeds (≈ 0 for neighbouring passes).
+    """
+    m = len(pts)
+    t = np.zeros((m, 3))
+    runs = np.flatnonzero(np.diff(owner) != 0) + 1
+    for lo, hi in zip(np.r_[0, runs], np.r_[runs, m], strict=True):
+        if owner[lo] < 0:
+            continue
+        if hi - lo >= 2:
+            t[lo:hi] = np.gradient(pts[lo:hi], axis=0)
+        else:  # a pass cut to one point by the repeated-point rule: the chord of its neighbours
+            t[lo] = pts[min(hi, m - 1)] - pts[max(lo - 1, 0)]
+        t[lo:hi] *= sign[lo:hi, None]
+    on = owner >= 0
+    t[on] = orthonormal_tangents(t[on], normals[on])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    for lo, hi in zip(np.r_[0, runs], np.r_[runs, m], strict=True):
+        if owner[lo] >= 0:
+            continue
+        a = lo - 1 if lo > 0 else hi  # a link is always between two passes; guard the ends anyway
+        b = hi if hi < m else a
+        w = (arc[lo:hi] - arc[a]) / (arc[b] - arc[a]) if arc[b] != arc[a] else np.full(hi - lo, 0.5)
+        n = normals[lo:hi]
+        t[lo:hi] = _turn_towards(np.broadcast_to(t[a], n.shape), np.broadcast_to(t[b], n.shape), n, w)
+    return t
+
+
+def _turn_towards(ta: np.ndarray, tb: np.ndarray, n: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Per row: ta turned about the unit normal n towards tb by the share w of the angle between
+    them, both first projected on the plane ⟂ n (unit results, ⟂ n; w = 0 gives ta, 1 gives tb)."""
+    ta = orthonormal_tangents(ta, n)
+    tb = orthonormal_tangents(tb, n)
+    ang = np.arctan2(np.einsum("ij,ij->i", np.cross(ta, tb), n), np.einsum("ij,ij->i", ta, tb))
+    c, s = np.cos(w * ang)[:, None], np.sin(w * ang)[:, None]
+    return c * ta + s * np.cross(n, ta)
+
