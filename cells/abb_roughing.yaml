@@ -76,7 +76,6 @@ optimize:
   clearance_influence_mm: 60
   singularity: {wrist_only: true}      # |det| of the wrist's axes = |sin(joint 5)|
   manipulability_min: 0.05
-  max_joint_step_deg: 5
   tolerance: {position_mm: 0.1, orientation_deg: 0.1}
 output:
   rate_hz: 250

@@ -53,7 +53,6 @@ optimize:
   clearance_influence_mm: 60
   singularity: {wrist_only: true}      # |det| of the wrist's rotation block = |sin W1|
   manipulability_min: 0.05
-  max_joint_step_deg: 5
   tolerance: {position_mm: 0.1, orientation_deg: 0.1}
 output:
   rate_hz: 250
