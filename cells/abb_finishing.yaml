@@ -77,10 +77,11 @@ optimize:
   clearance_min_mm: 5
   clearance_influence_mm: 60
   manipulability_min: 0.01
-  # the rasters turn the normal by up to 12-16 deg per waypoint at the heel and toe corners, and
-  # the polishing raster's connecting moves turn the contact frame by 32-56 deg per waypoint (its
-  # feed keeps the pass direction; a roller has no freedom about the normal, so the arm turns the
-  # shoe by as much: joints 4/6 up to ~70 deg); 75 deg still flags a wrist flip (180 deg)
+  # not the default 5 deg: over the toe cap the polishing passes take the wrist within ~14 deg of
+  # joint 5 = 0, where joints 4 and 6 swing by up to 36 deg per waypoint (59 deg at waypoint 1381),
+  # more than the default check allows (5 deg + 2 x the normal's turn), also with no objectives, with
+  # wrist-singularity avoidance and at 1-1.5 mm waypoint steps (docs/cells.md); 75 deg still flags
+  # a wrist flip (180 deg)
   max_joint_step_deg: 75
   # the estimated wrist housings of the URDF touch at large joint-5 bends; the real wrist's
   # joint-5 range is what keeps link 6 off link 4

@@ -48,10 +48,8 @@ optimize:
   clearance_min_mm: 5
   clearance_influence_mm: 60
   manipulability_min: 0.01
-  # the polishing raster's connecting moves turn the contact frame by 32-56 deg per waypoint and
-  # the brush has no freedom about the normal: W2 turns by up to ~50 deg there; 75 deg still
-  # flags a flip of the arm
-  max_joint_step_deg: 75
+  # max_joint_step_deg: the default 5 deg, at which the full polishing job is not converged
+  # (E2 swings at the tops of the toe passes; docs/cells.md)
   tolerance: {position_mm: 0.1, orientation_deg: 0.1}
 output:
   rate_hz: 250
