@@ -21,7 +21,8 @@ reversed (zig-zag). Passes are resampled to ``step_mm``; consecutive passes are 
 connecting move along the surface: the straight segment end → start sampled at ``step_mm``
 and projected onto the mesh. Points closer than 0.05 · step to their predecessor are dropped
 (the path reader rejects repeated points). Normals are area-weighted and smoothed over 5 mm,
-tangents the direction of travel.
+tangents the direction of travel (``feed="travel"``) or, with ``feed="pass"``, each pass's travel
+in the first pass's sense, turned about the normal through the connecting moves (:func:`_pass_feed`).
 """
 
 from __future__ import annotations
