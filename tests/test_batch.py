@@ -549,3 +549,33 @@ def test_max_turn_deg_reaches_the_roughing_derivation_and_only_there(tmp_path, d
     p = read_path(prepare_path(jobs["r"], tmp_path / "job_r"))
     assert p.header["max_turn_deg"] == "3"
     assert float(p.header["frame_turn_max_deg"]) <= 3.0 + 1e-6
+
+
+def test_polishing_operation_keeps_the_pass_feed_of_the_bundled_sample(tmp_path):
+    """The batch's polishing recipe is the bundled polishing sample's: the roller's feed keeps the
+    pass direction (feed="pass"), so its frame turns little about the normal from waypoint to
+    waypoint (a travel feed turns it by 180° at every pass end, which a roller cannot follow)."""
+    import numpy as np
+
+    from trajgen.batch.manifest import OPERATIONS, BatchJob
+    from trajgen.batch.worker import prepare_path
+    from trajgen.pathfile import read_path
+
+    last = tmp_path / "last.stl"
+    last.write_bytes((SAMPLES / "reference_last" / "last.stl").read_bytes())
+    job = BatchJob(id="p", cell=ROOT / "cells" / "abb_finishing.yaml", path=None, mesh=last,
+                   derive=dict(OPERATIONS["polishing"], operation="polishing"))
+    derived = read_path(prepare_path(job, tmp_path))
+    sample = read_path(SAMPLES / "reference_last" / "polishing.csv")
+    assert derived.header["feed"] == sample.header["feed"] and derived.header["feed"].startswith("pass")
+    assert abs(len(derived) - len(sample)) <= 0.02 * len(sample)
+
+    def largest_feed_turn_deg(p) -> float:  # between neighbours, about the normal
+        t, n = p.tangents, p.normals
+        return float(np.degrees(np.abs(np.arctan2(np.einsum("ij,ij->i", np.cross(t[:-1], t[1:]), n[1:]),
+                                                  np.einsum("ij,ij->i", t[:-1], t[1:])))).max())
+
+    assert largest_feed_turn_deg(derived) < largest_feed_turn_deg(sample) + 1.0 < 20.0
+    travel = read_path(prepare_path(BatchJob(id="t", cell=job.cell, path=None, mesh=last,
+                                             derive={**job.derive, "feed": "travel"}), tmp_path))
+    assert largest_feed_turn_deg(travel) > 60.0

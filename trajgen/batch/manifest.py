@@ -64,8 +64,10 @@ _ID = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}$")
 # (scripts/make_cad_samples.py): spacing/step in mm, tilt tolerance in deg, feed speed in mm/s.
 OPERATIONS: dict[str, dict] = {
     "roughing": {"kind": "roughing", "margin_mm": 3.0, "spacing_mm": 1.5},
+    # the felt roller has no freedom about the normal: its feed keeps the pass direction
+    # (raster_path's feed="pass", as the bundled polishing sample); the round tools follow the travel
     "polishing": {"kind": "raster", "region": "forepart", "spacing_mm": 4.0, "step_mm": 3.0,
-                  "tilt_tol_deg": 5.0, "speed_mm_s": 30.0},
+                  "tilt_tol_deg": 5.0, "speed_mm_s": 30.0, "feed": "pass"},
     "cream": {"kind": "raster", "region": "quarter", "spacing_mm": 5.0, "step_mm": 2.5,
               "tilt_tol_deg": None, "speed_mm_s": 50.0},
     "spray": {"kind": "raster", "region": "upper", "spacing_mm": 10.0, "step_mm": 4.0,

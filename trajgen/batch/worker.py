@@ -72,7 +72,8 @@ def prepare_path(job: BatchJob, folder: Path) -> Path:
                                  max_turn_deg=d.get("max_turn_deg"), file=str(job.mesh))
         else:
             path = raster_path(mesh, d["region"], spacing_mm=d["spacing_mm"], step_mm=d["step_mm"],
-                               tilt_tol_deg=d["tilt_tol_deg"], speed_mm_s=d["speed_mm_s"], file=str(job.mesh))
+                               tilt_tol_deg=d["tilt_tol_deg"], speed_mm_s=d["speed_mm_s"], file=str(job.mesh),
+                               feed=d.get("feed", "travel"))
         header.update(transform_header(info))
         header.update(gate_derived(path, mesh, "roughing" if d["kind"] == "roughing" else "raster", str(job.mesh)))
         if not np.allclose(np.asarray(info["transform"]), np.eye(4), atol=1e-9):
