@@ -196,6 +196,26 @@ def test_first_layer_branches_come_from_a_cell_within_reach(tmp_path):
 
 
 
+def test_continuation_steps_through_layers_the_cap_spread(tmp_path):
+    """Where the layer cap spreads the layers wider than ``layer_turn`` (robustness case 30, a
+    593-waypoint raster on the PA-10 with a brush: the normal turns 25° within a gap), the tracks
+    step through the waypoints between two layers; the search then finds the corridor (it found
+    none with the tracks jumping the gap: the job converged only by its recovery from home)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robustness_cases as rc
+
+    case = rc.generate_case(30, tmp_path)
+    s = build_setup(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / "out"))
+    st = CorridorSettings()
+    wps = choose_layers(s.poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll=True)
+    z = [p.rotation[:, 2] for p in s.poses]
+    gaps = zip(wps[:-1], wps[1:], strict=True)
+    widest = max(max(math.acos(min(1.0, float(z[a] @ z[i]))) for i in range(a, b)) for a, b in gaps)
+    assert widest > st.layer_turn * 1.2  # the premise: the cap spread some layers
+    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds])
+    assert c.found
+
+
 def test_levels_coarse_first_on_a_loop_and_fine_only_on_a_raster():
     """The coarse level runs first where it has at most 60 % of the fine level's layers (a
     roughing loop), not on a raster, whose pass ends put a layer at every turn at both levels."""

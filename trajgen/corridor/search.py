@@ -443,6 +443,11 @@ class CorridorSearch:
         for li in range(1, len(wps)):
             P = poses[wps[li]]
             turned = float(np.linalg.norm(pin.log3(poses[wps[li - 1]].rotation.T @ P.rotation))) > st.roll_turn
+            # where the layer cap has spread the layers wider than layer_turn (the bound grew to
+            # fit it), the continuation steps through waypoints between them: IK only, no samples
+            stretch = poses[wps[li - 1]: wps[li] + 1]
+            subs = [wps[li - 1] + w for w in choose_layers(stretch, 2, st.layer_turn, cap=len(stretch),
+                                                           free_roll=bool(rolls.size))[1:-1]]
             row = []
             for t in range(len(tracks)):
                 if misses[t] >= st.track_misses:
@@ -457,6 +462,14 @@ class CorridorSearch:
                     ratio = min(2.0, float(s_mm[wps[li]] - s_mm[wps[li - 1]]) / ds0)
                     guess = last_good[t] + ratio * (last_good[t] - before[t])
                     guess[n:] = last_good[t][n:]
+                if subs:
+                    guess = last_good[t]  # (the secant predicts the layer, not the first step)
+                for w in subs:
+                    g = self._absorb(guess, poses[w], rolls) if rolls.size else guess
+                    g, ok, _ = self._ik(g, poses[w], st.ik_track_iterations)
+                    if not ok:
+                        break  # (then on from the last one reached)
+                    guess = g
                 if rolls.size and turned:
                     guess = self._absorb(guess, P, rolls)
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
