@@ -5,9 +5,14 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
+from trajgen.errors import NotConvergedError
 from trajgen.failures import Failure, FailureKind, Quantity, merge_failures, report_failures
+from trajgen.limits import MAX_PROGRAM_SAMPLES
+from trajgen.retime.approach import jerk_limited_move
+from trajgen.retime.toppra_stretch import retime_process
 
 K, Q = FailureKind, Quantity
 
@@ -52,10 +57,36 @@ def test_infeasible_entry_and_dict_passthrough():
     assert list(r) == ["waypoint", "s_mm", "last_waypoint", "last_s_mm", "worst_waypoint", "kind", "value",
                        "threshold", "unit", "where", "limiting", "count"]
     assert r["limiting"] == "collision" and r["value"] == 2.0 and r["threshold"] == 5.0
-    already = {"waypoint": 0, "kind": "unreachable", "value": 3.2, "threshold": 1.0, "unit": "mm", "where": "x"}
+    # the verifier's entries (a format of their own, docs/verify.md) are already in report units
+    already = {"waypoint": 0, "s_mm": 0.0, "kind": "collision", "check": "clearance", "value": 3.2,
+               "threshold": 5.0, "unit": "mm", "where": "x|y", "message": "clearance: …"}
     assert report_failures([f, already]) == [r, already]
-    # the read-only view of the unit-free fields (report/ code reads failures this way)
-    assert f.get("kind") == "infeasible" and f.get("last_waypoint") == 20
-    assert Failure(K.COLLISION, 4, 6.0, 0.0, 0.005, Q.LENGTH).get("last_waypoint", 4) == 4
-    with pytest.raises(KeyError):
-        f.get("value")  # a value has a unit: it is read through to_report()
+    assert not hasattr(f, "get")  # no mapping-style access: the fields are read as attributes
+
+
+def test_a_retimer_failure_is_a_timing_failure_with_its_short_entry():
+    """A process whose feed cap makes it longer than a program may be (limits.MAX_PROGRAM_SAMPLES):
+    the retimer's NotConvergedError carries a ``timing`` Failure, reported with the five fields
+    report.json has always had for it."""
+    s = np.linspace(0.0, 0.1, 11)
+    q = np.column_stack([np.linspace(0.0, 0.2, 11), np.linspace(0.0, -0.1, 11)])
+    with pytest.raises(NotConvergedError) as exc:
+        retime_process(s, q, np.array([1.0, 1.0]), np.array([5.0, 5.0]), 1e-5, 250.0)  # 0.01 mm/s: 10 000 s
+    (f,) = exc.value.failures
+    assert isinstance(f, Failure) and f.kind is K.TIMING and f.waypoint == 0
+    r = report_failures([f])[0]
+    assert list(r) == ["waypoint", "kind", "value", "threshold", "where"]
+    assert r["kind"] == "timing" and r["threshold"] == float(MAX_PROGRAM_SAMPLES)
+    assert r["value"] > MAX_PROGRAM_SAMPLES and f"at most {MAX_PROGRAM_SAMPLES}" in r["where"]
+    assert json.loads(json.dumps(r)) == r
+
+
+def test_an_approach_move_too_long_is_a_timing_failure():
+    """The jerk-limited move beyond limits.MAX_PROGRAM_SAMPLES samples (a slow joint over a long turn)."""
+    with pytest.raises(NotConvergedError) as exc:
+        jerk_limited_move(np.zeros(1), np.array([3.0]), np.array([1e-3]), np.array([1.0]), np.array([10.0]), 250.0)
+    (f,) = exc.value.failures
+    assert isinstance(f, Failure) and f.kind is K.TIMING
+    assert f.to_report() == {"waypoint": 0, "kind": "timing", "value": f.value, "threshold": float(MAX_PROGRAM_SAMPLES),
+                             "where": f.where}
+    assert f.value > MAX_PROGRAM_SAMPLES and f.where.startswith("a move of")

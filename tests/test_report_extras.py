@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from trajgen.build import build_setup
+from trajgen.failures import Failure, FailureKind, Quantity
 from trajgen.feasibility import compute_feasibility, sampled_waypoints, worst_waypoint
 from trajgen.job import JobRequest, run_job
 from trajgen.report import write_html_report
@@ -148,13 +149,16 @@ def test_not_converged_map_is_untracked_at_failing_waypoints(nc_job):
 
 
 def test_sampled_waypoints_stride_and_failures():
-    fails = [{"waypoint": 100, "last_waypoint": 104, "worst_waypoint": 102}, {"waypoint": 7}]
+    fails = [Failure(FailureKind.COLLISION, 100, 150.0, 0.001, 0.005, Quantity.LENGTH, "a|b", last_waypoint=104,
+                     last_s_mm=156.0, worst_waypoint=102, count=5),
+             Failure(FailureKind.UNREACHABLE, 7, 10.5, 0.002, 1e-4, Quantity.LENGTH)]
     idx = sampled_waypoints(421, fails)
     grid = [k for k in idx if k % 11 == 0]
     assert len(grid) == 39 and idx[-1] == 420  # stride ceil(421/40) = 11, plus the last waypoint
     assert {7, 100, 101, 102, 103, 104} <= set(idx)
     # many failing waypoints: their own stride keeps the map small
-    many = sampled_waypoints(421, [{"waypoint": 0, "last_waypoint": 420, "worst_waypoint": 333}])
+    many = sampled_waypoints(421, [Failure(FailureKind.INFEASIBLE, 0, 0.0, 0.0, 0.0, Quantity.NUMBER,
+                                           last_waypoint=420, last_s_mm=630.0, worst_waypoint=333, count=421)])
     assert 333 in many and len(many) <= 2 * 40 + 2
 
 

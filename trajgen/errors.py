@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .failures import Failure
 
 
 class TrajgenError(Exception):
@@ -39,8 +43,9 @@ class InputError(TrajgenError):
 
 
 class NotConvergedError(TrajgenError):
-    """Raised inside a stage when a job cannot converge; carries the failures."""
+    """Raised inside a stage when a job cannot converge; carries the failures (SI units, converted
+    when the job writes report.json)."""
 
-    def __init__(self, message: str, failures: list[dict] | None = None) -> None:
+    def __init__(self, message: str, failures: list[Failure] | None = None) -> None:
         super().__init__(message)
         self.failures = failures or []

@@ -1,12 +1,12 @@
 """Why a job did not converge: :class:`Failure`, in SI units, converted for people only when written.
 
 The integrator (the convergence checks of DESIGN.md §3), the corridor search (``infeasible``
-stretches) and the plan make :class:`Failure` objects: values and thresholds in metres, radians
-or plain numbers, with the :class:`Quantity` that says which. :meth:`Failure.to_report` is the
-one conversion to the units of ``report.json`` (DESIGN.md §4.3: mm, degrees), made by the job
-when it writes the report; the HTML report and the CLI read that file. ``s_mm`` is the path
-parameter, the arc length along the path in mm as everywhere in trajgen (DESIGN.md §3), not a
-measured quantity.
+stretches), the plan and the retimers (``timing``) make :class:`Failure` objects: values and
+thresholds in metres, radians or plain numbers, with the :class:`Quantity` that says which.
+:meth:`Failure.to_report` is the one conversion to the units of ``report.json`` (DESIGN.md §4.3:
+mm, degrees), made by the job when it writes the report; the HTML report and the CLI read that
+file. ``s_mm`` is the path parameter, the arc length along the path in mm as everywhere in
+trajgen (DESIGN.md §3), not a measured quantity.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ class FailureKind(str, Enum):
     DISCONTINUITY = "discontinuity"
     TOLERANCE = "tolerance"
     INFEASIBLE = "infeasible"
+    TIMING = "timing"  # the retiming failed (docs/deviations.md): the job's, not a waypoint's
 
     def __str__(self) -> str:
         return self.value
@@ -76,19 +77,17 @@ class Failure:
     count: int = 1
     limiting: FailureKind | None = None
 
-    def get(self, key: str, default=None):
-        """Read-only, mapping-style access to the fields without a unit (``waypoint``, ``kind``,
-        ``last_waypoint``, ``worst_waypoint``, ``where``, ``count``), for code written for the
-        former dict form."""
-        if key not in ("waypoint", "kind", "last_waypoint", "worst_waypoint", "where", "count", "s_mm"):
-            raise KeyError(f"{key!r}: read a Failure's values through to_report() (report units)")
-        v = getattr(self, key)
-        return default if v is None else (v.value if isinstance(v, FailureKind) else v)
-
     def to_report(self) -> dict:
-        """The ``report.json`` entry (DESIGN.md §4.3): mm and degrees, values rounded to 6 decimals."""
+        """The ``report.json`` entry (DESIGN.md §4.3): mm and degrees, values rounded to 6 decimals.
+
+        A ``timing`` failure (the retiming of the whole program, not a stretch of waypoints) has
+        the short entry it always had: ``waypoint`` (0), ``kind``, ``value``, ``threshold``,
+        ``where`` (what the retimer found)."""
         value = round(float(self.quantity.shown(self.value)), 6)
         threshold = round(float(self.quantity.shown(self.threshold)), 6)
+        if self.kind is FailureKind.TIMING:
+            return {"waypoint": self.waypoint, "kind": self.kind.value, "value": value, "threshold": threshold,
+                    "where": self.where}
         last = self.waypoint if self.last_waypoint is None else self.last_waypoint
         last_s = self.s_mm if self.last_s_mm is None else self.last_s_mm
         worst = self.waypoint if self.worst_waypoint is None else self.worst_waypoint
@@ -132,12 +131,8 @@ def merge_failures(raw: list[Failure]) -> list[Failure]:
     return out
 
 
-def report_failures(failures: list) -> list[dict]:
+def report_failures(failures: list[Failure] | list[dict]) -> list[dict]:
     """``report.json``'s ``failures``: each :class:`Failure` converted; entries that are already
-    dicts in report units (the retiming's and the verifier's) are kept as they are."""
+    dicts in report units (the verifier's, ``VerifyResult.failures``: a format of its own with
+    ``check`` and ``message``, docs/verify.md) are kept as they are."""
     return [f.to_report() if isinstance(f, Failure) else f for f in failures]
-
-
-def failing_waypoints(failures: list) -> int:
-    """How many waypoints the failures cover (a stretch counts its waypoints)."""
-    return sum(f.count if isinstance(f, Failure) else f.get("count", 1) for f in failures)

@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .failures import Failure
 from .fileio import atomic_write_text
 from .integrator import FAILURE_KINDS, IntegrationResult, NullSpaceIntegrator
 from .report.feasibility import FEASIBILITY_COLUMNS, FEASIBILITY_FILE
@@ -64,7 +65,7 @@ MAX_WAYPOINTS = 40
 POLISH_BAND = (0.5, 1.5)
 
 
-def sampled_waypoints(m: int, failures: list[dict], waypoint_stride: int | None = None,
+def sampled_waypoints(m: int, failures: list[Failure], waypoint_stride: int | None = None,
                       max_waypoints: int = MAX_WAYPOINTS) -> list[int]:
     """Waypoint indices of the map: a stride (at most ``max_waypoints``), the last waypoint, and the
     failing ones (first, worst and last of each failure stretch; all failing waypoints while their
@@ -75,14 +76,11 @@ def sampled_waypoints(m: int, failures: list[dict], waypoint_stride: int | None 
     idx = set(range(0, m, stride)) | {m - 1}
     failing: set[int] = set()
     for f in failures:
-        a = f.get("waypoint")
-        if not isinstance(a, int):
-            continue
-        b = f.get("last_waypoint", a)
-        w = f.get("worst_waypoint", a)
-        idx.update(k for k in (a, b, w) if isinstance(k, int) and 0 <= k < m)
-        if isinstance(b, int):
-            failing.update(range(max(0, a), min(m - 1, b) + 1))
+        a = f.waypoint
+        b = a if f.last_waypoint is None else f.last_waypoint
+        w = a if f.worst_waypoint is None else f.worst_waypoint
+        idx.update(k for k in (a, b, w) if 0 <= k < m)
+        failing.update(range(max(0, a), min(m - 1, b) + 1))
     if len(failing) <= max_waypoints:
         idx |= failing
     else:
@@ -201,9 +199,9 @@ def worst_waypoint(result) -> tuple[int, str]:
     """
     if result.failures:
         rank = {k: i for i, k in enumerate(FAILURE_KINDS)}
-        f = min(result.failures, key=lambda f: (f.get("waypoint", 0), rank.get(f.get("kind"), len(rank))))
-        wp = int(f.get("worst_waypoint", f.get("waypoint", 0)))
-        return wp, f"first failure: {f.get('kind', '?')} {f.get('where', '')}".strip()
+        f = min(result.failures, key=lambda f: (f.waypoint, rank.get(f.kind.value, len(rank))))
+        wp = f.waypoint if f.worst_waypoint is None else f.worst_waypoint
+        return wp, f"first failure: {f.kind.value} {f.where}".strip()
     best, wp, why = math.inf, 0, "smallest margin"
     for r in result.records:
         if not r.margins:

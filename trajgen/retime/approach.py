@@ -27,6 +27,7 @@ from ruckig import (
 )
 
 from ..errors import InputError, NotConvergedError, TrajgenError
+from ..failures import Failure, FailureKind, Quantity
 from ..limits import MAX_PROGRAM_SAMPLES
 
 #: Default jerk limit when none is given: j_max = DEFAULT_JERK_PER_S · a_max (1/s), i.e. the
@@ -127,8 +128,8 @@ def jerk_limited_move(
         where = f"a move of {duration:.3g} s, {steps + 1} samples (at most {MAX_PROGRAM_SAMPLES})"
         raise NotConvergedError(
             f"approach/retract: {where}",
-            [{"waypoint": 0, "kind": "timing", "value": float(steps + 1),
-              "threshold": float(MAX_PROGRAM_SAMPLES), "where": where}],
+            [Failure(FailureKind.TIMING, 0, 0.0, float(steps + 1), float(MAX_PROGRAM_SAMPLES), Quantity.NUMBER,
+                     where)],
         )
     t = np.arange(steps + 1) * dt
     q = np.empty((steps + 1, n))

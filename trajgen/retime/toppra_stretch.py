@@ -28,6 +28,7 @@ import toppra.constraint as constraint
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import NotConvergedError
+from ..failures import Failure, FailureKind, Quantity
 from ..limits import MAX_PROGRAM_SAMPLES
 
 _CHUNK = 200_000  # grid points evaluated at once when locating the waypoints in time
@@ -223,8 +224,7 @@ def retime_process(
             where = f"the process would take {duration:.3g} s, {m:.3g} samples (at most {MAX_PROGRAM_SAMPLES})"
             raise NotConvergedError(
                 f"retiming: {where}",
-                [{"waypoint": 0, "kind": "timing", "value": float(m), "threshold": float(MAX_PROGRAM_SAMPLES),
-                  "where": where}],
+                [Failure(FailureKind.TIMING, 0, 0.0, float(m), float(MAX_PROGRAM_SAMPLES), Quantity.NUMBER, where)],
             )
         t = np.arange(m) / rate_hz
         te = np.minimum(t, duration)
@@ -260,5 +260,5 @@ def retime_process(
         return ProcessTiming(t, q, qd, qdd, s, sd, wp_t, duration, share, attempt, scale)
     raise NotConvergedError(
         f"retiming failed after {max_attempts} attempts: {last_violation}",
-        [{"waypoint": 0, "kind": "timing", "value": 0.0, "threshold": 0.0, "where": last_violation}],
+        [Failure(FailureKind.TIMING, 0, 0.0, 0.0, 0.0, Quantity.NUMBER, last_violation)],
     )
