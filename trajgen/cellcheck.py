@@ -47,7 +47,7 @@ from .cell import Cell, ToolSpec, load_cell
 from .errors import InputError
 from .fileio import atomic_write_bytes, atomic_write_text
 from .report.html import CSS, mpl_style
-from .report.view3d import _ALPHA, _COLOURS, _bodies, _shaded, fk_body_poses, world_triangles
+from .report.view3d import ROLE_ALPHA, ROLE_COLOURS, cell_bodies, fk_body_poses, shaded_faces, world_triangles
 from .robot import Robot, load_robot
 from .scene import AttachedBody, CollisionScene, FixedBody, load_mesh
 from .selfcollision import cell_disabled_links
@@ -84,7 +84,7 @@ class CellCheck:
 
 @dataclass
 class _View:
-    """What the drawing needs (the attributes ``report.view3d._bodies`` reads)."""
+    """What the drawing needs (``report.view3d.DrawnCell``: the attributes ``cell_bodies`` reads)."""
 
     cell: Cell
     robot: Robot
@@ -377,7 +377,7 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
         except KeyError:
             return fallback.get(name, [])
 
-    placed = world_triangles(_bodies(view), poses_of)
+    placed = world_triangles(cell_bodies(view), poses_of)
     polys = [(name, kind, tri) for name, kind, tri, _ in placed]
     labels = [(name, centre, kind) for name, kind, _, centre in placed if kind != "link"]
     env_r, env_z = envelope
@@ -400,9 +400,9 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
         FigureCanvasAgg(fig)
         ax = fig.add_axes((0.0, 0.02, 0.62, 0.92), projection="3d", computed_zorder=False)
         for name, kind, tri in polys:
-            colour = _COLLIDE if name in hit else _COLOURS[kind]
-            alpha = (0.4 if kind == "obstacle" else 1.0) if name in hit else _ALPHA[kind]
-            fc = _shaded(tri, colour, alpha)
+            colour = _COLLIDE if name in hit else ROLE_COLOURS[kind]
+            alpha = (0.4 if kind == "obstacle" else 1.0) if name in hit else ROLE_ALPHA[kind]
+            fc = shaded_faces(tri, colour, alpha)
             ax.add_collection3d(Poly3DCollection(tri, facecolors=fc, edgecolors=fc, linewidths=0.15))
         # reach envelope: the outline revolved about the base z axis (meridians every 30°)
         B = robot.base
@@ -464,7 +464,7 @@ def _picture(res: CellCheck, view: _View, scene: CollisionScene, envelope) -> by
                 continue
             pts = tri.reshape(-1, 3)[:: max(1, len(tri) // 100)]
             r_z = np.array([rz(p) for p in pts])
-            colour = _COLLIDE if name in hit else _COLOURS[kind]
+            colour = _COLLIDE if name in hit else ROLE_COLOURS[kind]
             ax2.scatter(r_z[:, 0], r_z[:, 1], s=3, color=colour, alpha=0.6)
             c = r_z.mean(axis=0)
             ax2.annotate(name, c, fontsize=7)

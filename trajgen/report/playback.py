@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..fileio import atomic_write_text
-from .view3d import _ALPHA, _COLOURS, _shape_mesh, decimate, obstacle_mesh
+from .view3d import ROLE_ALPHA, ROLE_COLOURS, decimate, obstacle_mesh, shape_mesh
 
 if TYPE_CHECKING:  # pinocchio is imported where the playback is computed: start-up time of the report
     import pinocchio as pin
@@ -134,7 +134,7 @@ def _bodies(setup) -> list[dict]:
         m = decimate(mesh, MAX_FACES)
         v = np.asarray(m.vertices, dtype=float) * 1e3
         out.append({
-            "name": name, "role": role, "colour": _COLOURS[role], "alpha": _ALPHA[role],
+            "name": name, "role": role, "colour": ROLE_COLOURS[role], "alpha": ROLE_ALPHA[role],
             "joint": int(joint), "placement": _se3_list(placement),
             "vertices": _b64(v, np.float32), "faces": _b64(np.asarray(m.faces), np.uint32),
             "nv": len(v), "nf": len(m.faces),
@@ -142,7 +142,7 @@ def _bodies(setup) -> list[dict]:
 
     for go in robot.collision_model.geometryObjects:
         name = re.sub(r"_\d+$", "", go.name)
-        mesh = _shape_mesh(go.geometry)
+        mesh = shape_mesh(go.geometry)
         if mesh is None and go.meshPath and Path(go.meshPath).is_file():
             mesh = trimesh.load(go.meshPath, force="mesh")
             mesh.apply_scale(np.asarray(go.meshScale, dtype=float))

@@ -25,7 +25,7 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -36,15 +36,29 @@ if TYPE_CHECKING:  # pinocchio and trimesh are imported where the views are draw
     import pinocchio as pin
     import trimesh
 
+    from ..cell import Cell, ToolSpec
+    from ..robot import Robot
+    from ..tools import VirtualMechanism
+
 VIEW_FILES = ("view3d_overview.png", "view3d_side.png", "view3d_closeup.png")
 VIEW_INFO = "view3d.json"
 #: (title, elevation deg, azimuth deg, close-up?)
 _VIEWS = (("overview", 22.0, -50.0, False), ("side", 8.0, -95.0, False), ("close-up", 28.0, -35.0, True))
 _MAX_FACES = 2500
 #: colour and opacity by role: robot link, the shoe, the tool in use, the other tools, obstacles
-_COLOURS = {"link": "#90a4ae", "workpiece": "#c8a165", "tool": "#e8731c", "idle_tool": "#f2b27a",
+ROLE_COLOURS = {"link": "#90a4ae", "workpiece": "#c8a165", "tool": "#e8731c", "idle_tool": "#f2b27a",
             "obstacle": "#b0b0b0"}
-_ALPHA = {"link": 1.0, "workpiece": 1.0, "tool": 1.0, "idle_tool": 0.9, "obstacle": 0.28}
+ROLE_ALPHA = {"link": 1.0, "workpiece": 1.0, "tool": 1.0, "idle_tool": 0.9, "obstacle": 0.28}
+
+
+class DrawnCell(Protocol):
+    """What :func:`cell_bodies` reads: a job's ``Setup``, or ``trajgen.cellcheck``'s view of a cell
+    without a path."""
+
+    cell: Cell
+    robot: Robot
+    tool_spec: ToolSpec
+    tool: VirtualMechanism
 
 
 def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trimesh:
@@ -64,7 +78,7 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int = _MAX_FACES) -> trimesh.Trim
     return m
 
 
-def _shape_mesh(geometry) -> trimesh.Trimesh | None:
+def shape_mesh(geometry: object) -> trimesh.Trimesh | None:
     """A triangle mesh (m) of a URDF collision primitive (coal shape), centred like fcl's."""
     # heavy optional dependencies: start-up time of the report
     import coal
@@ -86,8 +100,8 @@ def _shape_mesh(geometry) -> trimesh.Trimesh | None:
     return None
 
 
-def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
-    """(name, role, mesh in the body frame, m) of every body (role: a key of ``_COLOURS``)."""
+def cell_bodies(setup: DrawnCell) -> list[tuple[str, str, trimesh.Trimesh]]:
+    """(name, role, mesh in the body frame, m) of every body (role: a key of ``ROLE_COLOURS``)."""
     # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
     import trimesh
 
@@ -98,7 +112,7 @@ def _bodies(setup) -> list[tuple[str, str, trimesh.Trimesh]]:
     out: list[tuple[str, str, trimesh.Trimesh]] = []
     for go in setup.robot.collision_model.geometryObjects:
         name = re.sub(r"_\d+$", "", go.name)
-        mesh = _shape_mesh(go.geometry)
+        mesh = shape_mesh(go.geometry)
         if mesh is None and go.meshPath and Path(go.meshPath).is_file():
             mesh = trimesh.load(go.meshPath, force="mesh")
             mesh.apply_scale(np.asarray(go.meshScale, dtype=float))
@@ -126,7 +140,7 @@ def obstacle_mesh(ob, cell_file) -> trimesh.Trimesh | None:
     """An obstacle's shape as a triangle mesh in its own frame (m); None for a kind not drawn."""
     import trimesh  # heavy optional dependency: start-up time of the report
 
-    from ..scene import load_mesh  # as in _bodies
+    from ..scene import load_mesh  # as in cell_bodies
 
     if ob.kind == "mesh" and ob.mesh is not None:
         return load_mesh(ob.mesh, cell_file, f"obstacles.{ob.name}.mesh")
@@ -142,7 +156,7 @@ def obstacle_mesh(ob, cell_file) -> trimesh.Trimesh | None:
 def world_triangles(bodies, poses_of) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
     """(name, kind, triangles in the world, the centre of its vertices; mm) of each body, decimated.
 
-    ``bodies`` as :func:`_bodies` lists them; ``poses_of(name)`` the world poses of the bodies of
+    ``bodies`` as :func:`cell_bodies` lists them; ``poses_of(name)`` the world poses of the bodies of
     that name, in order (a name that several bodies share takes one pose each); a body without
     a pose is left out.
     """
@@ -185,7 +199,7 @@ def fk_body_poses(setup, q_r: np.ndarray) -> dict[str, list[pin.SE3]]:
     return poses
 
 
-def _shaded(tri: np.ndarray, colour: str, alpha: float) -> np.ndarray:
+def shaded_faces(tri: np.ndarray, colour: str, alpha: float) -> np.ndarray:
     """RGBA per triangle: Lambert shading, intensity 0.45 + 0.55 |n · l| for a light from (−1, −2, 3)."""
     from matplotlib.colors import to_rgb  # heavy optional dependency: start-up time
 
@@ -243,7 +257,7 @@ def render_cell_views(setup, result, out_dir: Path, worst: tuple[int, str], clos
 
     fallback = fk_body_poses(setup, q_r)
     # triangles in the world (mm) per body
-    polys = [(n, k, t) for n, k, t, _ in world_triangles(_bodies(setup), lambda name: poses_of(name, fallback))]
+    polys = [(n, k, t) for n, k, t, _ in world_triangles(cell_bodies(setup), lambda name: poses_of(name, fallback))]
     path = _world_path(setup, q_r) * 1e3
     ev = setup.task.evaluate(q, setup.poses[wp])
     contact = ev.F.translation * 1e3
@@ -267,7 +281,7 @@ def render_cell_views(setup, result, out_dir: Path, worst: tuple[int, str], clos
                 keep = np.all((c >= lo) & (c <= hi), axis=1)
                 if not np.any(keep):
                     continue
-                fc = _shaded(tri[keep], _COLOURS[kind], _ALPHA[kind])
+                fc = shaded_faces(tri[keep], ROLE_COLOURS[kind], ROLE_ALPHA[kind])
                 col = Poly3DCollection(tri[keep], facecolors=fc, edgecolors=fc, linewidths=0.15)
                 ax.add_collection3d(col, axlim_clip=True)
             ax.plot(path[:, 0], path[:, 1], path[:, 2], "-", color="#d32f2f", lw=1.4, label="path", zorder=10,
