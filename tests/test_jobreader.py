@@ -7,11 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from trajgen.cli import cli
 from trajgen.errors import InputError
-from trajgen.jobreader import read_program, read_table, read_waypoints
+from trajgen.jobreader import read_program, read_report, read_table, read_waypoints
 from trajgen.programs import csv_program
 from trajgen.report import html
+from trajgen.verify import inputs
 
 
 def _write(tmp_path: Path, name: str, text: str) -> Path:
@@ -74,3 +77,36 @@ def test_waypoints_reader(tmp_path):
     assert q.shape == (2, 2) and names == ["j1", "s"] and lines == [2, 3]
     with pytest.raises(InputError, match="index,t"):
         read_waypoints(_write(tmp_path, "w2.csv", "t,index\n0,0\n"))
+
+
+def test_report_json_reader(tmp_path):
+    """One report.json reader for the report and the checker: any status; a missing folder or file,
+    bytes that are not UTF-8, JSON that does not parse (its line) or an object without a status is
+    an InputError naming the file; verify adds its own demands (an ``ok`` job with its inputs)."""
+    assert html.read_report is read_report and inputs.read_report is read_report
+    d = tmp_path / "job"
+    with pytest.raises(InputError, match="expected a job folder") as err:
+        read_report(d)
+    assert str(d) in str(err.value)
+    d.mkdir()
+    with pytest.raises(InputError, match="report.json is missing"):
+        read_report(d)
+    f = d / "report.json"
+    for text, match in [(b'{"status": "ok",\n "x": }', "expected JSON"), (b"\xff\xfe{}", "not UTF-8"),
+                        (b"[1, 2]", "with a 'status'"), (b'{"metrics": {}}', "with a 'status'")]:
+        f.write_bytes(text)
+        with pytest.raises(InputError, match=match) as err:
+            read_report(d)
+        assert str(f) in str(err.value)
+    f.write_bytes(b'{"status": "ok",\n "x": }')
+    with pytest.raises(InputError, match="line 2"):
+        read_report(d)
+    f.write_text('{"status": "not_converged", "failures": []}')
+    assert html.load_job(d).report == {"status": "not_converged", "failures": []}
+    with pytest.raises(InputError, match="missing key of a job report"):
+        inputs.read_ok_report(d)
+    # the commands: exit 2 with one line naming the file, no traceback, for bytes that are not UTF-8
+    f.write_bytes(b"\xff\xfe{}")
+    for cmd in ("report", "verify"):
+        res = CliRunner().invoke(cli, [cmd, str(d)])
+        assert res.exit_code == 2 and "report.json" in res.output and "Traceback" not in res.output, res.output

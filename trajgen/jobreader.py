@@ -1,4 +1,5 @@
-"""Reading a job folder's tables back (DESIGN.md §4.3): one CSV parser and one reader per file.
+"""Reading a job folder back (DESIGN.md §4.3): ``report.json``, one CSV parser and one reader per
+table.
 
 Used by the independent checker (trajgen/verify/), the report (trajgen/report/) and the
 controller-file parsers (trajgen/programs/csv_program.py, whose EGM and RSI streams are tables
@@ -13,6 +14,7 @@ files: t in s, joints in rad (revolute) or m (prismatic virtual joints).
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -74,6 +76,32 @@ class Table:
             raise InputError(
                 f"missing column '{name}' (header: {','.join(self.header)})", self.file, line=1
             ) from None
+
+
+def read_report(job_dir: Path) -> dict:
+    """``report.json`` of a job folder, of any status, as a dict: an InputError naming the folder
+    or the file when the folder or the file is missing, unreadable, not JSON (the line) or not an
+    object with a ``status``. What else a reader needs (``trajgen verify``: an ``ok`` job and its
+    inputs) it checks itself."""
+    d = Path(job_dir)
+    file = d / "report.json"
+    if not d.is_dir():
+        raise InputError("expected a job folder (written by 'trajgen run')", d)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("not a job folder: report.json is missing", file) from None
+    except UnicodeDecodeError:
+        raise InputError("expected a JSON report of trajgen run, found bytes that are not UTF-8", file) from None
+    except OSError as exc:
+        raise InputError(f"cannot read the file ({exc.strerror})", file) from None
+    try:
+        rep = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"expected JSON: {exc.msg}", file, line=exc.lineno) from None
+    if not isinstance(rep, dict) or "status" not in rep:
+        raise InputError("expected a JSON object with a 'status'", file, key="status")
+    return rep
 
 
 def _cells(raw: str) -> list[str]:

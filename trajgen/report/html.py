@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,9 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from ..fileio import atomic_write_text
-from ..jobreader import Program, Table, read_program, read_table
+from ..jobreader import Program, Table, read_program, read_report, read_table
 from .feasibility import FEASIBILITY_FILE, SYMBOLS, FeasibilityMap, feasibility_figure
 from .figures import figure_data_uri, layout, mpl_style, new_figure
 from .playback import playback_section
@@ -72,24 +70,6 @@ code{background:#f4f4f4;padding:0 .2em}
 
 
 # --------------------------------------------------------------------------- reading
-
-
-def read_report(job_dir: Path) -> dict:
-    """``report.json`` of a job folder as a dict (InputError when missing or not JSON)."""
-    file = Path(job_dir) / "report.json"
-    try:
-        text = file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("no report.json: expected a trajgen job folder", file) from None
-    except OSError as exc:
-        raise InputError(f"cannot read the file ({exc.strerror})", file) from None
-    try:
-        rep = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"expected JSON: {exc.msg}", file, line=exc.lineno) from None
-    if not isinstance(rep, dict) or "status" not in rep:
-        raise InputError("expected a JSON object with a 'status'", file, key="status")
-    return rep
 
 
 @dataclass

@@ -83,7 +83,7 @@ def verify_job(
     t_start = time.perf_counter()
     job_dir = Path(job_dir)
     res = VerifyResult(job_dir)
-    report = inputs.read_report(job_dir)
+    report = inputs.read_ok_report(job_dir)
     prog = read_program(job_dir / "program.csv")
     wp = read_waypoints(job_dir / "waypoints.csv")
     relaxed = read_relaxed(job_dir / "metrics.csv", len(wp[0]))

@@ -14,32 +14,23 @@ process). The joint names of program.csv, waypoints.csv and report.json must be 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..build import Setup, build_setup
 from ..cell import load_cell
 from ..errors import InputError
 from ..fileio import sha256_file
-from ..jobreader import Program, Waypoints
+from ..jobreader import Program, Waypoints, read_report
 from ..request import JobRequest
 from .result import CheckSummary, VerifyResult, VerifyViolation
 
 
-def read_report(job_dir: Path) -> dict:
-    """report.json of the folder of an ``ok`` job (else an InputError naming the file and key)."""
-    file = job_dir / "report.json"
-    if not job_dir.is_dir():
-        raise InputError("expected a job folder (written by 'trajgen run')", job_dir)
-    if not file.is_file():
-        raise InputError("not a job folder: report.json is missing", file)
-    try:
-        rep = json.loads(file.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"expected a JSON report of trajgen run: {exc}", file) from None
-    if not isinstance(rep, dict):
-        raise InputError("expected a JSON object", file)
-    for key in ("status", "inputs", "joints", "virtual_joints", "tool"):
+def read_ok_report(job_dir: Path) -> dict:
+    """report.json of the folder of an ``ok`` job (:func:`trajgen.jobreader.read_report`, then
+    the keys the checks read; else an InputError naming the file and key)."""
+    rep = read_report(job_dir)
+    file = Path(job_dir) / "report.json"
+    for key in ("inputs", "joints", "virtual_joints", "tool"):
         if key not in rep:
             raise InputError("missing key of a job report", file, key=key)
     if rep["status"] != "ok":
