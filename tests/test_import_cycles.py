@@ -28,7 +28,6 @@ ALLOWED_IN_FUNCTION: dict[tuple[str, str], str] = {
     ("trajgen.job", "trajgen.report.playback"): _REPORT_ONLY,
     ("trajgen.job", "trajgen.report.html"): _REPORT_ONLY,
     ("trajgen.job", "trajgen.retime.toppra_stretch"): "toppra (and its matplotlib): only once a job retimes",
-    ("trajgen.report.playback", "trajgen.build"): _DRAW_ONLY,
     ("trajgen.report.playback", "trajgen.scene"): _DRAW_ONLY,
     ("trajgen.report.view3d", "trajgen.build"): _DRAW_ONLY,
     ("trajgen.report.view3d", "trajgen.scene"): _DRAW_ONLY,

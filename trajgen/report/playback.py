@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..fileio import atomic_write_text
-from .view3d import ROLE_ALPHA, ROLE_COLOURS, decimate, obstacle_mesh, shape_mesh
+from .view3d import ROLE_ALPHA, ROLE_COLOURS, decimate, link_mesh, obstacle_mesh, tool_mesh
 
 if TYPE_CHECKING:  # pinocchio is imported where the playback is computed: start-up time of the report
     import pinocchio as pin
@@ -119,11 +119,7 @@ def chain_fk(chain: list[dict], base: list[float], q: np.ndarray) -> list[np.nda
 
 def _bodies(setup) -> list[dict]:
     """Every body with its mesh (body frame, mm), role and attachment (joint, placement)."""
-    # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
-    import trimesh
-
-    from ..build import build_tool
-    from ..scene import load_mesh
+    from ..scene import load_mesh  # pinocchio, fcl: start-up time of the report
 
     robot, cell = setup.robot, setup.cell
     fr = robot.model.frames[robot.flange_frame]
@@ -141,20 +137,15 @@ def _bodies(setup) -> list[dict]:
         })
 
     for go in robot.collision_model.geometryObjects:
-        name = re.sub(r"_\d+$", "", go.name)
-        mesh = shape_mesh(go.geometry)
-        if mesh is None and go.meshPath and Path(go.meshPath).is_file():
-            mesh = trimesh.load(go.meshPath, force="mesh")
-            mesh.apply_scale(np.asarray(go.meshScale, dtype=float))
+        mesh = link_mesh(go)
         if mesh is not None:
-            add(name, "link", mesh, go.parentJoint, go.placement)
+            add(re.sub(r"_\d+$", "", go.name), "link", mesh, go.parentJoint, go.placement)
     holds_wp = cell.robot_holds == "workpiece"
     for tname, t in cell.tools.items():
         in_use = tname == setup.tool_spec.name
         if not holds_wp and not in_use:
             continue
-        mech = setup.tool if in_use else build_tool(t)
-        mesh = load_mesh(t.mesh, cell.file, f"tools.{tname}.mesh") if t.mesh is not None else mech.collision_mesh()
+        mesh = tool_mesh(setup, tname)
         role = "tool" if in_use else "idle_tool"
         if holds_wp:
             add(tname, role, mesh, 0, t.pose)

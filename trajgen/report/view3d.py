@@ -100,33 +100,46 @@ def shape_mesh(geometry: object) -> trimesh.Trimesh | None:
     return None
 
 
-def cell_bodies(setup: DrawnCell) -> list[tuple[str, str, trimesh.Trimesh]]:
-    """(name, role, mesh in the body frame, m) of every body (role: a key of ``ROLE_COLOURS``)."""
-    # trimesh and the model's builders (pinocchio, fcl): start-up time of the report
-    import trimesh
+def link_mesh(go: pin.GeometryObject) -> trimesh.Trimesh | None:
+    """A robot link's collision object as a triangle mesh in its frame (m): its primitive
+    (:func:`shape_mesh`), else the URDF's mesh file at its scale; None when it has neither."""
+    import trimesh  # heavy optional dependency: start-up time of the report
 
+    mesh = shape_mesh(go.geometry)
+    if mesh is None and go.meshPath and Path(go.meshPath).is_file():
+        mesh = trimesh.load(go.meshPath, force="mesh")
+        mesh.apply_scale(np.asarray(go.meshScale, dtype=float))
+    return mesh
+
+
+def tool_mesh(setup: DrawnCell, name: str) -> trimesh.Trimesh:
+    """The cell's tool ``name`` as a triangle mesh in its frame (m): its ``mesh`` file, else its
+    virtual mechanism's collision mesh (the tool in use: the setup's own mechanism)."""
+    # the model's builders (pinocchio, fcl): start-up time of the report
     from ..build import build_tool
     from ..scene import load_mesh
+
+    t = setup.cell.tools[name]
+    mech = setup.tool if name == setup.tool_spec.name else build_tool(t)
+    return load_mesh(t.mesh, setup.cell.file, f"tools.{name}.mesh") if t.mesh is not None else mech.collision_mesh()
+
+
+def cell_bodies(setup: DrawnCell) -> list[tuple[str, str, trimesh.Trimesh]]:
+    """(name, role, mesh in the body frame, m) of every body (role: a key of ``ROLE_COLOURS``)."""
+    from ..scene import load_mesh  # pinocchio, fcl: start-up time of the report
 
     cell = setup.cell
     out: list[tuple[str, str, trimesh.Trimesh]] = []
     for go in setup.robot.collision_model.geometryObjects:
-        name = re.sub(r"_\d+$", "", go.name)
-        mesh = shape_mesh(go.geometry)
-        if mesh is None and go.meshPath and Path(go.meshPath).is_file():
-            mesh = trimesh.load(go.meshPath, force="mesh")
-            mesh.apply_scale(np.asarray(go.meshScale, dtype=float))
+        mesh = link_mesh(go)
         if mesh is not None:
-            out.append((name, "link", mesh))
+            out.append((re.sub(r"_\d+$", "", go.name), "link", mesh))
     wp = cell.workpiece
     holds_wp = cell.robot_holds == "workpiece"
-    for tname, t in cell.tools.items():
+    for tname in cell.tools:
         in_use = tname == setup.tool_spec.name
-        if not holds_wp and not in_use:
-            continue
-        mech = setup.tool if in_use else build_tool(t)
-        mesh = load_mesh(t.mesh, cell.file, f"tools.{tname}.mesh") if t.mesh is not None else mech.collision_mesh()
-        out.append((tname, "tool" if in_use else "idle_tool", mesh))
+        if holds_wp or in_use:
+            out.append((tname, "tool" if in_use else "idle_tool", tool_mesh(setup, tname)))
     if wp.mesh is not None:
         out.append(("workpiece", "workpiece", load_mesh(wp.mesh, cell.file, "workpiece.mesh")))
     for ob in cell.obstacles:
