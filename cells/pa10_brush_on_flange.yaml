@@ -48,8 +48,8 @@ optimize:
   clearance_min_mm: 5
   clearance_influence_mm: 60
   manipulability_min: 0.01
-  # max_joint_step_deg: the default 5 deg, at which the full polishing job is not converged
-  # (E2 swings at the tops of the toe passes; docs/cells.md)
+  # max_joint_step_deg: the default 5 deg; E2 swings over the tops of the toe passes, where the
+  # local starts fail and the job converges through the corridor search (docs/cells.md)
   tolerance: {position_mm: 0.1, orientation_deg: 0.1}
 output:
   rate_hz: 250
