@@ -6,7 +6,9 @@ first, at a coarser resolution, the way a planning graph does (ROS-Industrial De
 
 1. **Layers** (:func:`choose_layers`): every k-th waypoint (so that at most
    ``max_layers`` are used), plus each waypoint where the contact frame has turned by more
-   than ``layer_turn_deg`` since the last layer; the first and last waypoint always.
+   than ``layer_turn_deg`` since the last layer (with a free roll about the normal, where the
+   normal has); the first and last waypoint always. Where the layer cap spreads them wider,
+   the continuation below steps through waypoints between two layers.
 2. **Samples** per layer: the virtual joints on a grid over their ranges (the contact
    place on the wheel, the brush's free roll …), and for each grid cell the robot's
    inverse-kinematics branches: damped least-squares IK on the contact task with q_v held,
