@@ -121,9 +121,6 @@ def test_augmented_jacobian_matches_finite_differences(pa10, mode, name):
         np.testing.assert_array_equal(ev_held.error, ev.error)
         np.testing.assert_array_equal(ev_held.jacobian, ev.jacobian)
         np.testing.assert_array_equal(ev_held.T.homogeneous, ev.T.homogeneous)
-        # the same q at another waypoint pose, from ev's frames alone (the corridor's continuation)
-        P2 = P * pose_se3([0.004, -0.002, 0.003], [0.05, -0.1, 0.3])
-        np.testing.assert_allclose(task.error_moved(ev, P, P2), task.error(q, P2), atol=1e-12)
 
 
 def test_contact_frames_coincide_at_zero_error(pa10):

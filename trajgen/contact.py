@@ -153,15 +153,6 @@ class ContactTask:
         J = Jlog @ (M.inverse().action @ JF - JT)
         return TaskEvaluation(e, J, F, T)
 
-    def error_moved(self, ev: TaskEvaluation, P_old: pin.SE3, P: pin.SE3) -> np.ndarray:
-        """e at the configuration of ``ev`` (evaluated for waypoint pose ``P_old``) for pose P.
-
-        The same q, so the frames need no kinematics: in ``workpiece`` mode F moves with the
-        pose (F' = F · P_old⁻¹ · P) and T stays; in ``tool`` mode F = wp · P and T stays.
-        """
-        F = ev.F * P_old.actInv(P) if self.robot_holds == "workpiece" else self.fixed_pose * P
-        return pin.log6(F.actInv(ev.T)).vector
-
     def error(self, q: np.ndarray, P: pin.SE3) -> np.ndarray:
         """e(q) = log6(F⁻¹T) only (for finite-difference tests and checks)."""
         n = self.n

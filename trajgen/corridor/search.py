@@ -239,11 +239,8 @@ def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSetti
     return q, ok, it
 
 
-def _dls(task, q, P, iterations, st, first=None):
-    """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved).
-
-    ``first`` = (e, J): the error at q (exact) and a Jacobian near it for the first step (a chord:
-    the continuation's last solution's, one layer earlier), instead of evaluating the task there."""
+def _dls(task, q, P, iterations, st):
+    """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved)."""
     from scipy.linalg.lapack import dpotrf, dpotrs  # loaded with toppra in any job
 
     n = task.n
@@ -251,11 +248,8 @@ def _dls(task, q, P, iterations, st, first=None):
     held = task.hold(q[n:], P)  # q_v and P do not change in the solve
     history: list[float] = []
     for it in range(iterations + 1):
-        if it == 0 and first is not None:
-            e, J, ev = first[0], first[1], None
-        else:
-            ev = task.evaluate(q, P, held)
-            e, J = ev.error, ev.jacobian
+        ev = task.evaluate(q, P, held)
+        e = ev.error
         e0, e1, e2, e3, e4, e5 = e.tolist()  # (Python floats: cheaper than numpy's for six numbers)
         pe = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         oe = math.sqrt(e3 * e3 + e4 * e4 + e5 * e5)
@@ -268,7 +262,7 @@ def _dls(task, q, P, iterations, st, first=None):
         w = st.ik_stall_window
         if len(history) > w and history[-1] > st.ik_stall_ratio * history[-1 - w]:
             return q, False, it, None
-        Jr = J[:, :n]
+        Jr = ev.jacobian[:, :n]
         lam2 = 1e-6 + 1e-2 * float(e @ e)
         A = Jr @ Jr.T
         A.flat[::7] += lam2  # + λ²I
@@ -316,10 +310,9 @@ class CorridorSearch:
         self.fcl_checks = 0
         self.ik_solves = 0
 
-    def _ik(self, q0: np.ndarray, P: pin.SE3, iterations: int, first=None
-            ) -> tuple[np.ndarray, bool, TaskEvaluation | None]:
+    def _ik(self, q0: np.ndarray, P: pin.SE3, iterations: int) -> tuple[np.ndarray, bool, TaskEvaluation | None]:
         """:func:`solve_ik`, counted: (q, converged, the task evaluation at a solution or None)."""
-        q, ok, _, ev = _dls(self.task, q0, P, iterations, self.st, first)
+        q, ok, _, ev = _dls(self.task, q0, P, iterations, self.st)
         self.ik_solves += 1
         return q, ok, ev
 
@@ -465,14 +458,7 @@ class CorridorSearch:
                     row.append(_Sample(last_good[t].copy(), False))
                     continue
                 guess = last_good[t]
-                first = None
-                prev = samples[li - 1][t]
-                if (misses[t] == 0 and prev.ev is not None and prev.solved and not subs
-                        and not (rolls.size and turned)):
-                    # the last solution's frames moved to this pose: the exact error there, and
-                    # its Jacobian as the first step's (a chord), without evaluating the task
-                    first = (self.task.error_moved(prev.ev, poses[wps[li - 1]], P), prev.ev.jacobian)
-                elif before[t] is not None and misses[t] == 0:
+                if before[t] is not None and misses[t] == 0:
                     # secant predictor: the track's last change, scaled to this layer's distance
                     ds0 = max(float(s_mm[wps[li - 1]] - s_mm[wps[li - 2]]), 1e-9)
                     ratio = min(2.0, float(s_mm[wps[li]] - s_mm[wps[li - 1]]) / ds0)
@@ -488,7 +474,7 @@ class CorridorSearch:
                     guess = g
                 if rolls.size and turned:
                     guess = self._absorb(guess, P, rolls)
-                q, ok, ev = self._ik(guess, P, st.ik_track_iterations, first)
+                q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
                 if not ok and guess is not last_good[t]:
                     q, ok, ev = self._ik(last_good[t], P, st.ik_track_iterations)
                 over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
