@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from trajgen.build import build_setup  # noqa: E402
-from trajgen.corridor import free_rolls, search_corridor, search_levels  # noqa: E402
+from trajgen.corridor import search_corridor, search_levels  # noqa: E402
 from trajgen.job import JobRequest, run_job  # noqa: E402
 
 CELL = ROOT / "cells" / "pa10_roughing.yaml"
@@ -102,7 +102,7 @@ def main() -> None:
     setup = build_setup(JobRequest(CELL, PATH, Path("unused")))
     starts = [setup.robot.home, *setup.robot_seeds]
     search, local = [], []
-    levels = search_levels(setup.poses, free_roll=bool(free_rolls(setup.tool).size))
+    levels = search_levels(setup.poses, tool=setup.tool)
     for _ in range(REPEATS):
         # the levels as the plan searches them: coarse first where it is coarser, fine after it
         # only when it finds no corridor (or, in a job, when its following fails)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -51,8 +52,7 @@ class TaskEvaluation:
         return math.hypot(*self.error[3:].tolist())
 
 
-@dataclass(frozen=True)
-class HeldTask:
+class HeldTask(NamedTuple):
     """The parts of the contact task that stay fixed while q_v and P are held (:meth:`ContactTask.hold`)."""
 
     JT_v: np.ndarray  # (6, n_v) Ad(C⁻¹) J_v: T's body Jacobian columns of the virtual joints
@@ -113,16 +113,13 @@ class ContactTask:
         times with only q_r changing: the tool frame V(q_v)·C, its Jacobian columns and the frames
         that do not move with the robot are then computed once.
         """
-        return HeldTask(*self._held_parts(qv, P))
-
-    def _held_parts(self, qv: np.ndarray, P: pin.SE3) -> tuple[np.ndarray, pin.SE3, np.ndarray, pin.SE3]:
         V, Jv = self.tool.frame_and_jacobian(qv)
         VC = V * self.C
         if self.robot_holds == "workpiece":
             placement, fixed = self.holder_mount * P, self.fixed_pose * VC
         else:
             placement, fixed = self.holder_mount * VC, self.fixed_pose * P
-        return self._Cinv_action @ Jv, placement, placement.inverse().action, fixed
+        return HeldTask(self._Cinv_action @ Jv, placement, placement.inverse().action, fixed)
 
     def evaluate(self, q: np.ndarray, P: pin.SE3, held: HeldTask | None = None) -> TaskEvaluation:
         """Error and task Jacobian at q for the waypoint pose P (workpiece_T_contact, m).
@@ -132,11 +129,7 @@ class ContactTask:
         """
         n, nv = self.n, self.nv
         qr = q[:n]
-        if held is None:
-            JT_v, placement, placement_inv_action, fixed = self._held_parts(q[n:], P)
-        else:
-            JT_v, placement = held.JT_v, held.placement
-            placement_inv_action, fixed = held.placement_inv_action, held.fixed
+        JT_v, placement, placement_inv_action, fixed = self.hold(q[n:], P) if held is None else held
         JT = np.zeros((6, n + nv))
         JF = np.zeros((6, n + nv))
         JT[:, n:] = JT_v

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .corridor import Corridor, free_rolls, search_corridor, search_levels
+from .corridor import Corridor, search_corridor, search_levels
 from .failures import Failure, merge_failures
 from .integrator import IntegrationResult, WaypointRecord
 
@@ -109,7 +109,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         following converged, else the found corridor whose following failed least (with that
         run), else the fine level's corridor (not found: its ``infeasible`` failures) and None."""
         found: tuple[Corridor, IntegrationResult] | None = None
-        for level in search_levels(setup.poses, free_roll=bool(free_rolls(setup.tool).size)):
+        for level in search_levels(setup.poses, tool=setup.tool):
             c = corridor(level)
             if c.found:
                 res = follow(c)

@@ -431,8 +431,9 @@ class CorridorSearch:
         t0 = time.perf_counter()
         st, n, tool = self.st, self.n, self.task.tool
         # free rolls (a virtual joint of a full turn: the brush's θ) follow the frame's turns
-        rolls = n + free_rolls(tool)
-        wps = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll=bool(rolls.size))
+        self.rolls = rolls = n + free_rolls(tool)
+        roll = bool(rolls.size)
+        wps = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll=roll)
         cells, steps = virtual_grid(tool.lower, tool.upper, tuple(tool.prismatic), st)
         grid = self._first_layer(poses[wps[0]], starts, cells)
         # continuation along the layers: (cell, branch) tracks
@@ -449,7 +450,7 @@ class CorridorSearch:
             # fit it), the continuation steps through waypoints between them: IK only, no samples
             stretch = poses[wps[li - 1]: wps[li] + 1]
             subs = [wps[li - 1] + w for w in choose_layers(stretch, 2, st.layer_turn, cap=len(stretch),
-                                                           free_roll=bool(rolls.size))[1:-1]]
+                                                           free_roll=roll)[1:-1]]
             row = []
             for t in range(len(tracks)):
                 if misses[t] >= st.track_misses:
@@ -467,12 +468,12 @@ class CorridorSearch:
                 if subs:
                     guess = last_good[t]  # (the secant predicts the layer, not the first step)
                 for w in subs:
-                    g = self._absorb(guess, poses[w], rolls) if rolls.size else guess
+                    g = self._absorb(guess, poses[w], rolls) if roll else guess
                     g, ok, _ = self._ik(g, poses[w], st.ik_track_iterations)
                     if not ok:
                         break  # (then on from the last one reached)
                     guess = g
-                if rolls.size and turned:
+                if roll and turned:
                     guess = self._absorb(guess, P, rolls)
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
                 if not ok and guess is not last_good[t]:
@@ -514,7 +515,7 @@ class CorridorSearch:
             rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
             # a free roll turns with the feed direction (the frame's turn about the normal) as far
             # as the path turns it: a raster's pass end may turn 80° between two waypoints
-            if rolls.size:
+            if roll:
                 rv[rolls - n] += float(feed_turn[wps[li] + 1: wps[li + 1] + 1].sum())
             # plus what the path's own turn demands over the stretch (the integrator's allowance)
             turn = 0.0 if allow is None else float(allow[wps[li] + 1: wps[li + 1] + 1].sum())
@@ -524,9 +525,9 @@ class CorridorSearch:
         # a free roll's values a whole turn apart are one configuration (the brush is round): the
         # continuation keeps each roll inside its range by whole turns, and edges compare rolls
         # modulo a turn
-        self.period = np.zeros(n + tool.n)
-        self.period[rolls] = 2 * math.pi
-        E = layer_edges(self._layers(samples, wps), reach, weight, self.period) if tracks else []
+        period = np.zeros(n + tool.n)
+        period[rolls] = 2 * math.pi
+        E = layer_edges(self._layers(samples, wps), reach, weight, period) if tracks else []
         self.exhausted = False
         sol, rounds = self._lazy_solve(samples, wps, poses, E)
         stats = {
@@ -561,12 +562,11 @@ class CorridorSearch:
 
     def _unwrapped(self, ref: np.ndarray, q: np.ndarray) -> np.ndarray:
         """q with its free rolls moved by whole turns to the values nearest ``ref``'s."""
-        per = self.period
-        cols = np.flatnonzero(per > 0.0)
-        if not cols.size:
+        r = self.rolls
+        if not r.size:
             return q
         out = q.copy()
-        out[cols] -= per[cols] * np.round((q[cols] - ref[cols]) / per[cols])
+        out[r] -= 2 * math.pi * np.round((q[r] - ref[r]) / (2 * math.pi))
         return out
 
     def _absorb(self, q: np.ndarray, P: pin.SE3, rolls: np.ndarray) -> np.ndarray:
@@ -762,7 +762,7 @@ class CorridorSearch:
             # max_joint_step, no motion within the cell's joint-step rule can follow it (a path to
             # resample finer, or a rule to loosen)
             turn = 0.0
-            if not (self.period > 0.0).any():
+            if not self.rolls.size:
                 turn = max((abs(float(pin.log3(poses[i].rotation.T @ poses[i + 1].rotation)[2]))
                             for i in range(wps[a], wps[b])), default=0.0)
             mjs = self.integ.settings.max_joint_step
@@ -819,16 +819,17 @@ def free_rolls(tool) -> np.ndarray:
                     dtype=int)
 
 
-def search_levels(poses: list[pin.SE3], settings: CorridorSettings | None = None, free_roll: bool = False
-                  ) -> list[str]:
+def search_levels(poses: list[pin.SE3], settings: CorridorSettings | None = None, tool=None) -> list[str]:
     """The levels worth searching, in order: ``["coarse", "fine"]`` when the coarse level has at
     most 60 % of the fine level's layers, else ``["fine"]``.
 
     A path that turns fast everywhere (a raster: a layer at each pass end) has nearly as many
     layers at both levels; there the coarse level costs as much and finds less.
-    ``free_roll``: as for :func:`choose_layers` (the tool has a free roll about the normal).
+    ``tool``: the job's virtual mechanism; with a free roll about the normal the layers are
+    chosen as :func:`choose_layers` does for one (as the search itself chooses them).
     """
     st = settings or CorridorSettings()
+    free_roll = tool is not None and bool(free_rolls(tool).size)
     fine = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll)
     co = st.level("coarse")
     coarse = choose_layers(poses, co.max_layers, co.layer_turn, co.layer_cap, free_roll)

@@ -47,7 +47,7 @@ _VIEWS = (("overview", 22.0, -50.0, False), ("side", 8.0, -95.0, False), ("close
 _MAX_FACES = 2500
 #: colour and opacity by role: robot link, the shoe, the tool in use, the other tools, obstacles
 ROLE_COLOURS = {"link": "#90a4ae", "workpiece": "#c8a165", "tool": "#e8731c", "idle_tool": "#f2b27a",
-            "obstacle": "#b0b0b0"}
+                "obstacle": "#b0b0b0"}
 ROLE_ALPHA = {"link": 1.0, "workpiece": 1.0, "tool": 1.0, "idle_tool": 0.9, "obstacle": 0.28}
 
 
