@@ -125,6 +125,37 @@ def test_no_corridor_under_a_plate_is_infeasible_not_a_solver_failure(tmp_path):
     assert not (tmp_path / "out" / "program.csv").exists()
 
 
+def test_screened_clearance_reports_the_exact_best_margin(tmp_path, monkeypatch):
+    """The search stops a sample's clearance check at the first pair below the threshold, but an
+    ``infeasible`` verdict reports the best margin reached exactly: the same failures, to the bit,
+    as a search whose every check measures the closest pair."""
+    plate = {"name": "guard_plate", "box_mm": [400, 400, 10], "pose": {"xyz": [650, 0, 445], "rpy_deg": [0, 0, 0]}}
+    cell = _cell_copy(tmp_path, [plate])
+    path = rows_of_path(tmp_path / "p.csv", PATH, slice(20, 32))
+    s = build_setup(JobRequest(cell=cell, path=path, out=tmp_path / "out"))
+    starts = [s.robot.home, *s.robot_seeds]
+    clearance = s.integrator.monitors[[m.name for m in s.integrator.monitors].index("clearance")]
+    screen = clearance.screen
+    stopped = []
+
+    def counted(ctx, below):
+        v, exact = screen(ctx, below)
+        stopped.append(not exact)
+        return v, exact
+
+    monkeypatch.setattr(clearance, "screen", counted)
+    s1 = CorridorSearch(s.integrator)
+    c1 = s1.search(s.poses, s.s_mm, starts)
+    assert not c1.found and c1.failures
+    assert sum(stopped) > 10  # samples in collision whose check stopped early
+    monkeypatch.setattr(clearance, "screen", lambda ctx, below: (clearance.evaluate(ctx), True))
+    s2 = CorridorSearch(s.integrator)
+    c2 = s2.search(s.poses, s.s_mm, starts)
+    assert c1.failures == c2.failures
+    # every sample of the layers without a sample within the limits (here: all) carries its exact margin
+    assert [smp.worst for row in s1.samples for smp in row] == [smp.worst for row in s2.samples for smp in row]
+
+
 def test_recovery_is_deterministic(demo_head):
     """Two recovering runs from the same inputs give the same configurations, bit for bit."""
     s = demo_head

@@ -75,3 +75,51 @@ def test_closest_is_the_min_of_distances_bit_for_bit(demo, exact, cached):
         scene.reset_cache()
     assert near > 20  # the walk does come within the influence distance
     assert fast < 0.7 * slow
+
+
+def test_stop_below_returns_a_pair_under_the_threshold_or_the_closest(demo):
+    """``stop_below``: where some pair is closer than the threshold, a real pair closer than it
+    (its own distance as :meth:`distances` gives it), with fewer fcl calls over configurations in
+    collision; where none is, the closest pair bit for bit. The clearance objective's ``screen``
+    says which of the two it returned and agrees with ``evaluate`` where it is exact."""
+    from trajgen.objectives.base import StepContext
+    from trajgen.objectives.clearance import ClearanceObjective
+
+    scene, robot = demo.scene, demo.robot
+    rng = np.random.default_rng(11)
+    counts = _counting(scene)
+    stop = 0.005
+    clear = ClearanceObjective(scene, stop, 0.06)
+    hits = misses = 0
+    early = full = 0
+    try:
+        for _ in range(120):
+            q = robot.lower + (robot.upper - robot.lower) * rng.random(robot.n)
+            pairs = {(pd.a, pd.b): pd.distance for pd in scene.distances(q, within=math.inf)}
+            want = scene.closest(q)
+            scene.reset_cache()
+            n0 = counts["n"]
+            got = scene.closest(q, stop_below=stop)
+            n1 = counts["n"]
+            scene.reset_cache()
+            scene.closest(q)
+            n2 = counts["n"]
+            ctx = StepContext(q=q, n=robot.n, robot=robot, need_gradient=False, need_value=False)
+            v, exact = clear.screen(ctx, stop)
+            if want is not None and want.distance < stop:
+                hits += 1
+                assert got is not None and got.distance < stop
+                assert got.distance == pairs[(got.a, got.b)] and got.distance >= want.distance
+                assert not exact and want.distance <= v.margin < stop  # (with the cache warm: maybe another pair)
+                early += n1 - n0
+                full += n2 - n1
+            else:
+                misses += 1
+                assert _fields(got) == _fields(want)
+                ref = clear.evaluate(ctx)
+                assert exact and (v.margin, v.criticality, v.where) == (ref.margin, ref.criticality, ref.where)
+    finally:
+        del scene._pair_distance
+        scene.reset_cache()
+    assert hits > 10 and misses > 10  # both cases occur among random configurations
+    assert early < 0.7 * full

@@ -845,7 +845,8 @@ class CollisionScene:
                 out.append(pd)
         return out
 
-    def closest(self, q_r: np.ndarray, within: float | None = None, exact: bool = False) -> PairDistance | None:
+    def closest(self, q_r: np.ndarray, within: float | None = None, exact: bool = False,
+                stop_below: float | None = None) -> PairDistance | None:
         """The closest checked pair within ``within`` (m; default the scene's influence), or None.
 
         The same pair, with the same values, as ``min(self.distances(q_r, within, exact),
@@ -855,6 +856,12 @@ class CollisionScene:
         the search stops at the first bound beyond the closest distance measured so far (+ the
         cache's GJK slack). A pair it skips is provably farther than the one returned, so no pair
         closer or as close can be left out. The pairs it measures refresh the distance cache.
+
+        ``stop_below`` (m): the first pair measured closer than this is returned at once. It is
+        then *a* pair closer than ``stop_below``, not necessarily the closest (a caller that only
+        asks "is it closer than the threshold?" is spared the other overlapping pairs, which a
+        configuration in collision has many of); when no pair is that close the result is the
+        closest pair as without it.
         """
         self.update(q_r)
         w = self.influence if within is None else float(within)
@@ -907,6 +914,8 @@ class CollisionScene:
             if pd.distance <= w and (best is None or pd.distance < best.distance
                                      or (pd.distance == best.distance and k < best_k)):
                 best, best_k = pd, k
+                if stop_below is not None and pd.distance < stop_below:
+                    break
         return best
 
     def _hull_pairs(self) -> list[bool]:

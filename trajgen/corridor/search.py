@@ -290,6 +290,7 @@ class _Sample:
     cost: float = 0.0
     checked: bool = False  # clearance known
     clearance: float | None = None
+    clearance_exact: bool = True  # False: below the threshold, the first pair found that close
     worst: tuple[float, str, str, float, float, str] | None = None  # (badness, kind, where, value, thr, unit)
     ev: TaskEvaluation | None = None  # the IK's last task evaluation at q (reused for the margins)
 
@@ -317,8 +318,12 @@ class CorridorSearch:
         return q, ok, ev
 
     # -- margins of one sample ----------------------------------------------------------
-    def _margins(self, smp: _Sample, P: pin.SE3, with_clearance: bool) -> None:
-        """Joint limits and manipulability now; clearance when asked. Sets hard, cost, worst."""
+    def _margins(self, smp: _Sample, P: pin.SE3, with_clearance: bool, exact_clearance: bool = False) -> None:
+        """Joint limits and manipulability now; clearance when asked. Sets hard, cost, worst.
+
+        The clearance of a sample in collision is an upper bound of its margin unless
+        ``exact_clearance`` (:meth:`CorridorSearch._diagnose` asks for it where it reports a margin).
+        """
         integ, st = self.integ, self.st
         if not smp.solved:
             smp.hard = True
@@ -363,7 +368,12 @@ class CorridorSearch:
         if with_clearance and self.clearance is not None:
             self.fcl_checks += 1
             ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False, need_value=False)  # margin only
-            v = self.clearance.evaluate(ctx)
+            if exact_clearance:
+                v, smp.clearance_exact = self.clearance.evaluate(ctx), True
+            else:
+                # below the threshold the sample is hard whatever its exact margin: the query stops
+                # at the first pair found that close (the diagnosis measures it exactly if it must)
+                v, smp.clearance_exact = self.clearance.screen(ctx, integ.settings.clearance_min)
             smp.checked = True
             smp.clearance = v.margin
             crit += min(v.criticality, 4.0) ** 2
@@ -744,6 +754,12 @@ class CorridorSearch:
             else:
                 stretches.append((li, li))
         for a, b in stretches:
+            # the best margin reached there: the exact clearance of samples whose check stopped
+            # at the first pair below the threshold
+            for li in range(a, b + 1):
+                for smp in samples[li]:
+                    if not smp.clearance_exact:
+                        self._margins(smp, poses[wps[li]], with_clearance=True, exact_clearance=True)
             cand = [s for li in range(a, b + 1) for s in samples[li] if s.worst is not None]
             best = min(cand, key=lambda s: s.worst[0]) if cand else None
             first = wps[a - 1] + 1 if a > 0 else 0

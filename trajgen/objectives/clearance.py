@@ -87,6 +87,26 @@ class ClearanceObjective:
         return ObjectiveValue(self.name, value, grad, crit, closest.distance, self.d_min, closest.label)
 
 
+    def screen(self, ctx: StepContext, hard_below: float) -> tuple[ObjectiveValue, bool]:
+        """The margin-only evaluation (:meth:`evaluate` with neither value nor gradient needed),
+        stopping at the first pair closer than ``hard_below`` (m).
+
+        Returns (the value, exact). With ``exact`` False a pair closer than ``hard_below`` was
+        found, and ``margin`` is that pair's distance: an upper bound of the true margin, which
+        is below ``hard_below`` too. A caller that only needs to know whether the configuration
+        breaks the threshold (the corridor search's samples) is spared the other pairs a
+        configuration in collision overlaps with.
+        """
+        q = np.asarray(ctx.q, dtype=float)
+        rho = self.influence
+        grad = np.zeros(q.shape[0])
+        pd = self.scene.closest(q[: ctx.n], within=rho, exact=self.exact, stop_below=hard_below)
+        if pd is None or not pd.distance < rho:
+            return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, ""), True
+        crit = max(0.0, (rho - pd.distance) / (rho - self.d_min))
+        exact = not pd.distance < hard_below
+        return ObjectiveValue(self.name, 0.0, grad, crit, pd.distance, self.d_min, pd.label), exact
+
 def from_context(ctx: BuildContext) -> ClearanceObjective | None:
     """The job's clearance objective (None when the cell has no collision scene)."""
     if ctx.scene is None:
