@@ -247,6 +247,47 @@ def test_continuation_steps_through_layers_the_cap_spread(tmp_path):
     assert c.found
 
 
+def _breaks(search, poses) -> int:
+    """Track transitions between two layers, both solved, that move a robot joint farther than the
+    edges allow: the track jumped to another branch."""
+    n = search.n
+    reach = search._reaches(poses, search.layer_waypoints, search.grid_steps)
+    out = 0
+    for li in range(1, len(search.samples)):
+        for a, b in zip(search.samples[li - 1], search.samples[li], strict=True):
+            if a.solved and b.solved and (np.abs(b.q[:n] - a.q[:n]) > reach[li - 1][:n]).any():
+                out += 1
+    return out
+
+
+def test_a_track_that_jumps_walks_the_stretch_on_its_own_branch(tmp_path):
+    """Robustness case 37 (a toe raster on the UR5 with a round brush: its pass ends turn the frame
+    by 40-50° per waypoint): where a track's solve at the next layer lands on another branch, the
+    track walks there in small steps from its own last solution instead. Far fewer tracks then
+    break the edges' reach, and the walked solution meets the task at its waypoint."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robustness_cases as rc
+
+    case = rc.generate_case(37, tmp_path)
+    s = build_setup(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / "out"))
+    starts = [s.robot.home, *s.robot_seeds]
+    counts = {}
+    for steps in (0, CorridorSettings().jump_steps):
+        search = CorridorSearch(s.integrator, CorridorSettings(jump_steps=steps))
+        search.search(s.poses, s.s_mm, starts)
+        counts[steps] = _breaks(search, s.poses)
+    assert counts[0] > 100
+    assert counts[CorridorSettings().jump_steps] < 0.6 * counts[0]
+    # the walk itself: from a solution at a layer to the next one, meeting the task there
+    search = CorridorSearch(s.integrator)
+    search.search(s.poses, s.s_mm, starts)
+    wa, wb = search.layer_waypoints[2], search.layer_waypoints[3]
+    q0 = next(smp.q for smp in search.samples[2] if smp.solved)
+    q, ev = search._walk(q0, wa, wb, s.poses, search.rolls)
+    assert ev.position_error <= 2e-6 and ev.orientation_error <= 2e-5
+    assert np.allclose(q, search._ik(q, s.poses[wb], 5)[0], atol=1e-6)
+
+
 def test_levels_coarse_first_on_a_loop_and_fine_only_on_a_raster():
     """The coarse level runs first where it has at most 60 % of the fine level's layers (a
     roughing loop), not on a raster, whose pass ends put a layer at every turn at both levels."""

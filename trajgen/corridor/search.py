@@ -67,6 +67,7 @@ class CorridorSettings:
     ik_stall_window: int = 4  # a solve whose error did not fall below ik_stall_ratio times its value
     ik_stall_ratio: float = 0.9  # this many iterations before has stalled, and is given up
     track_misses: int = 3  # a track without a solution at this many layers in a row is given up
+    jump_steps: int = 6  # a track that jumps between two layers walks there in this many steps at least
     track_limit_overrun: float = math.radians(30.0)  # a solution this far past a joint limit counts as none
     ik_position_tol: float = 2e-6  # m
     ik_orientation_tol: float = 2e-5  # rad
@@ -453,6 +454,7 @@ class CorridorSearch:
         before: list[np.ndarray | None] = [None] * len(tracks)  # the track's solution one layer earlier
         misses = [0 if s.solved else 1 for s in samples[0]]
         rob_lo, rob_hi = self.task.robot.lower, self.task.robot.upper
+        reach = self._reaches(poses, wps, steps)
         for li in range(1, len(wps)):
             P = poses[wps[li]]
             turned = float(np.linalg.norm(pin.log3(poses[wps[li - 1]].rotation.T @ P.rotation))) > st.roll_turn
@@ -488,6 +490,14 @@ class CorridorSearch:
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
                 if not ok and guess is not last_good[t]:
                     q, ok, ev = self._ik(last_good[t], P, st.ik_track_iterations)
+                if ok and misses[t] == 0 and st.jump_steps and bool(
+                        (np.abs(q[:n] - last_good[t][:n]) > reach[li - 1][:n]).any()):
+                    # the solve jumped: Newton's step crossed into another branch's basin (a fast
+                    # turn of the path). Follow the path there in small steps from the track's last
+                    # solution instead, so that the track stays on its own branch
+                    walked = self._walk(last_good[t], wps[li - 1], wps[li], poses, rolls)
+                    if walked is not None:
+                        q, ev = walked
                 over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
                 if ok and over > st.track_limit_overrun:
                     # far outside the joint limits: a warm start only, and given up if it stays so
@@ -508,29 +518,7 @@ class CorridorSearch:
             for smp in row:
                 self._margins(smp, poses[wps[li]], with_clearance=False)
         self.samples, self.layer_waypoints = samples, wps  # kept for diagnosis and the tests
-        # edges: per-joint reach between layers
-        mjs = self.integ.settings.max_joint_step
-        allow = self.integ.turn_allowance
-        feed_turn = np.zeros(len(poses))  # |turn about the normal| from waypoint i − 1 to i
-        for i in range(1, len(poses)):
-            feed_turn[i] = abs(float(pin.log3(poses[i - 1].rotation.T @ poses[i].rotation)[2]))
-        reach = []
-        for li in range(len(wps) - 1):
-            k = wps[li + 1] - wps[li]
-            # at least what the cell allows between two waypoints (a raster's pass end may turn the
-            # wrist by tens of degrees there), at most max_robot_reach beyond that
-            # virtual joints carry no motor: two grid steps, plus what the integrator's steps can
-            # turn them over the waypoints between the layers (a brush's free roll absorbs a
-            # raster's 180° turn at a pass end)
-            rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
-            # a free roll turns with the feed direction (the frame's turn about the normal) as far
-            # as the path turns it: a raster's pass end may turn 80° between two waypoints
-            if roll:
-                rv[rolls - n] += float(feed_turn[wps[li] + 1: wps[li + 1] + 1].sum())
-            # plus what the path's own turn demands over the stretch (the integrator's allowance)
-            turn = 0.0 if allow is None else float(allow[wps[li] + 1: wps[li + 1] + 1].sum())
-            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach)) + turn), rv])
-            reach.append(r)
+        self.grid_steps = steps
         weight = np.concatenate([np.ones(n), np.full(tool.n, st.virtual_weight)])
         # a free roll's values a whole turn apart are one configuration (the brush is round): the
         # continuation keeps each roll inside its range by whole turns, and edges compare rolls
@@ -569,6 +557,63 @@ class CorridorSearch:
         failures = self._diagnose(samples, wps, poses, s_mm, E)
         stats["seconds"] = round(time.perf_counter() - t0, 3)
         return Corridor(False, wps, s_mm[wps].astype(float), None, failures, stats)
+
+    def _reaches(self, poses: list[pin.SE3], wps: list[int], steps: np.ndarray) -> list[np.ndarray]:
+        """Per layer pair: how far each joint (robot, then virtual) may plausibly move between the
+        two layers (rad, m): the edges' bound, and the continuation's test for a jump."""
+        st, n, tool, rolls = self.st, self.n, self.task.tool, self.rolls
+        roll = bool(rolls.size)
+        mjs = self.integ.settings.max_joint_step
+        allow = self.integ.turn_allowance
+        feed_turn = np.zeros(len(poses))  # |turn about the normal| from waypoint i − 1 to i
+        for i in range(1, len(poses)):
+            feed_turn[i] = abs(float(pin.log3(poses[i - 1].rotation.T @ poses[i].rotation)[2]))
+        reach = []
+        for li in range(len(wps) - 1):
+            k = wps[li + 1] - wps[li]
+            # at least what the cell allows between two waypoints (a raster's pass end may turn the
+            # wrist by tens of degrees there), at most max_robot_reach beyond that
+            # virtual joints carry no motor: two grid steps, plus what the integrator's steps can
+            # turn them over the waypoints between the layers (a brush's free roll absorbs a
+            # raster's 180° turn at a pass end)
+            rv = 2.01 * steps + np.where(np.array(tool.prismatic, dtype=bool), 0.0, k * st.virtual_rate) + 1e-9
+            # a free roll turns with the feed direction (the frame's turn about the normal) as far
+            # as the path turns it: a raster's pass end may turn 80° between two waypoints
+            if roll:
+                rv[rolls - n] += float(feed_turn[wps[li] + 1: wps[li + 1] + 1].sum())
+            # plus what the path's own turn demands over the stretch (the integrator's allowance)
+            turn = 0.0 if allow is None else float(allow[wps[li] + 1: wps[li + 1] + 1].sum())
+            r = np.concatenate([np.full(n, max(mjs, min(k * mjs, st.max_robot_reach)) + turn), rv])
+            reach.append(r)
+        return reach
+
+    def _walk(self, q: np.ndarray, wa: int, wb: int, poses: list[pin.SE3], rolls: np.ndarray
+              ) -> tuple[np.ndarray, TaskEvaluation | None] | None:
+        """Continue a solution at waypoint ``wa`` to waypoint ``wb`` in small steps: IK at every
+        waypoint between them (at most 4 × ``jump_steps`` of them, evenly), with poses interpolated
+        (SE3 geodesic) between neighbours where there are fewer than ``jump_steps``. The targets
+        in between only guide the solves (an interpolated pose may lie a little off the surface);
+        the last one is waypoint wb itself. Returns (q, its task evaluation) or None where a step
+        does not converge.
+        """
+        st = self.st
+        ws = list(range(wa, wb + 1))
+        if len(ws) - 1 > 4 * st.jump_steps:
+            ws = sorted(set(np.linspace(wa, wb, 4 * st.jump_steps + 1).round().astype(int).tolist()))
+        per = max(1, math.ceil(st.jump_steps / (len(ws) - 1)))
+        targets = []
+        for a, b in zip(ws[:-1], ws[1:], strict=True):
+            A, B = poses[a], poses[b]
+            d = pin.log6(A.actInv(B)).vector
+            targets += [A * pin.exp6(d * (k / per)) for k in range(1, per)] + [B]
+        ev = None
+        for T in targets:
+            if rolls.size:
+                q = self._absorb(q, T, rolls)
+            q, ok, ev = self._ik(q, T, st.ik_track_iterations)
+            if not ok:
+                return None
+        return q, ev
 
     def _unwrapped(self, ref: np.ndarray, q: np.ndarray) -> np.ndarray:
         """q with its free rolls moved by whole turns to the values nearest ``ref``'s."""
