@@ -288,6 +288,51 @@ def test_a_track_that_jumps_walks_the_stretch_on_its_own_branch(tmp_path):
     assert np.allclose(q, search._ik(q, s.poses[wb], 5)[0], atol=1e-6)
 
 
+def test_refined_corridor_meets_the_task_at_every_waypoint(demo_head):
+    """Corridor.refined: a configuration per waypoint, each meeting the contact task to the IK's
+    tolerance, within the joint limits, continuous (the largest joint step between neighbours is
+    below the step rule), and at the corridor's own waypoints its configurations (within 0.06°:
+    the PA-10 has seven joints, and the solve may settle on a neighbour on its self-motion)."""
+    s = demo_head
+    c = search_corridor(s.integrator, s.poses, s.s_mm, [s.robot.home, *s.robot_seeds], level="coarse")
+    assert c.found
+    r = c.refined(s.integrator.task, s.poses, s.s_mm)
+    n = s.integrator.n
+    assert r.q.shape == (len(s.poses), c.q.shape[1]) and r.waypoints == list(range(len(s.poses)))
+    for P, q in zip(s.poses, r.q, strict=True):
+        ev = s.integrator.task.evaluate(q, P)
+        assert ev.position_error <= 2e-6 and ev.orientation_error <= 2e-5
+    assert np.all(r.q[:, :n] >= s.robot.lower) and np.all(r.q[:, :n] <= s.robot.upper)
+    assert np.abs(np.diff(r.q[:, :n], axis=0)).max() < math.radians(5.0)
+    for w, q in zip(c.waypoints, c.q, strict=True):
+        assert np.abs(r.q[w] - q).max() < 1e-3  # (a 7-joint arm: a neighbour on its self-motion)
+
+
+def test_an_unfollowed_corridor_is_the_motion_before_a_verdict(tmp_path):
+    """Suite case 4 of seed 17 (a Panda holding a court last against the grinding disc): the coarse
+    level finds a corridor, following it ends against the wheel hood, the fine level finds none
+    and the recovery from home fails. The corridor, refined at every waypoint, passes every
+    waypoint check: the job is ok through it (``corridor_motion``) instead of ``solver``, its
+    program verifies, and the same inputs give the same program bytes."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robustness_cases as rc
+
+    from trajgen.verify import verify_job
+
+    case = rc.generate_case(4, tmp_path, seed=17)
+    outs = []
+    for k in range(2):
+        res = run_job(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / f"out{k}", report_html=False))
+        assert res.status == "ok"
+        gs = res.report["global_search"]
+        assert gs["stage"] == "corridor" and gs["diagnosis"] == ""
+        assert [a for a in res.report["adaptations"] if a["event"] == "corridor_motion"]
+        assert res.report["metrics"]["max_position_error_mm"] < 0.01
+        outs.append((tmp_path / f"out{k}" / "program.csv").read_bytes())
+    assert outs[0] == outs[1]
+    assert verify_job(tmp_path / "out0").ok
+
+
 def test_levels_coarse_first_on_a_loop_and_fine_only_on_a_raster():
     """The coarse level runs first where it has at most 60 % of the fine level's layers (a
     roughing loop), not on a raster, whose pass ends put a layer at every turn at both levels."""

@@ -115,9 +115,26 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
                 res = follow(c)
                 if res.converged:
                     return c, res
+                unfollowed.append(c)
                 if found is None or _fewer_failures(res, found[1]):
                     found = (c, res)
         return found if found is not None else (c, None)
+
+    unfollowed: list[Corridor] = []  # corridors found whose following failed (fine level last)
+
+    def corridor_motion() -> tuple[Corridor, IntegrationResult] | None:
+        """The last resort before a verdict: a corridor that was found but not followed, as the
+        motion itself, IK-refined at every waypoint (:meth:`Corridor.refined`): exact on the path,
+        with the margins the search chose instead of the local stage's optimised ones. The finest
+        such corridor whose motion passes every waypoint check, else None."""
+        with timed("follow"):
+            for c in reversed(unfollowed):
+                motion = interpolated(integ, setup.poses, setup.s_mm, c.refined(integ.task, setup.poses, setup.s_mm))
+                if motion.converged:
+                    motion.adaptations.append({"waypoint": 0, "s_mm": 0.0, "event": "corridor_motion",
+                                               "cause": "following failed", "level": c.stats.get("level")})
+                    return c, motion
+        return None
 
     def follow(c: Corridor) -> IntegrationResult:
         """Follow the corridor; when that fails, again with the objectives taking over earlier
@@ -191,6 +208,9 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         assert loc is not None
         if loc.converged:
             return PlanOutcome(loc, c, "local", "", timings)
+        moved = corridor_motion()
+        if moved is not None:
+            return PlanOutcome(moved[1], moved[0], "corridor", "", timings)
         if not c.found:
             return PlanOutcome(loc, c, "none", "infeasible", timings)
         assert res is not None
@@ -215,6 +235,9 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
     rec = recover()
     if rec.converged:
         return PlanOutcome(rec, c, "recovered", "", timings)
+    moved = corridor_motion()
+    if moved is not None:
+        return PlanOutcome(moved[1], moved[0], "corridor", "", timings)
     if not c.found:
         return PlanOutcome(rec, c, "none", "infeasible", timings)
     assert res is not None

@@ -127,6 +127,33 @@ class Corridor:
         alone, as a planning-graph method would execute it (the global-only baseline)."""
         return np.array([self.reference(float(s)) for s in s_all])
 
+    def refined(self, task, poses: list[pin.SE3], s_mm: np.ndarray, settings: CorridorSettings | None = None
+                ) -> Corridor:
+        """The corridor through every waypoint: at each, IK on the contact task (q_v held at the
+        corridor's, linear between its configurations) from the last waypoint's solution moved by
+        the corridor's own change (a continuation along it). Where a solve does not converge, or
+        lands farther than ``branch_distance`` from its start, the interpolated configuration stays
+        (the waypoint checks then fail there). Every other configuration meets the task exactly at
+        its waypoint: the corridor as a motion, not only a reference between sparse layers.
+        """
+        assert self.q is not None
+        st = settings or CorridorSettings()
+        n = task.n
+        out = np.empty((len(poses), self.q.shape[1]))
+        prev = ref_prev = None
+        for i, P in enumerate(poses):
+            ref = self.reference(float(s_mm[i]))
+            guess = ref.copy()
+            if prev is not None:
+                guess[:n] = prev[:n] + (ref[:n] - ref_prev[:n])
+            q, ok, _ = solve_ik(task, guess, P, st.ik_track_iterations, st)
+            if not ok or float(np.abs(q[:n] - guess[:n]).max()) > st.branch_distance:
+                q = ref
+            out[i] = q
+            prev, ref_prev = q, ref
+        return Corridor(True, list(range(len(poses))), np.asarray(s_mm, dtype=float), out, [],
+                        dict(self.stats), list(self.margins))
+
     def summary(self) -> dict:
         """The part of report.json that says what the search found."""
         # wall time stays out: report.json must be byte-identical for the same inputs

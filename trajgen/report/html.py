@@ -648,6 +648,10 @@ def render_html_report(job: Job) -> str:
     if recover:
         parts.append(f"<p>Automatic recovery: {esc(len(recover))} stretch(es) integrated again with other "
                      "settings after a failure (report.json, adaptations).</p>")
+    if any(a.get("event") == "corridor_motion" for a in adapt):
+        parts.append("<p>The motion is the global search's corridor, solved exactly at every waypoint: the "
+                     "local stage did not converge along it, so the margins are the search's, not optimised "
+                     "between its layers.</p>")
     parts.append("</section>")
 
     parts.append('<section id="plots"><h2>Along the path</h2>')
