@@ -333,6 +333,23 @@ def test_an_unfollowed_corridor_is_the_motion_before_a_verdict(tmp_path):
     assert verify_job(tmp_path / "out0").ok
 
 
+def test_a_path_end_near_a_joint_limit_retracts_within_the_limits(tmp_path):
+    """Suite case 0 of seed 17 (PA-10): the path ends 0.3° from W2's limit (through the corridor
+    motion). The closed loop's lift-off pose 10 mm up leaves that limit; the retract does not use
+    such a pose, so the written program stays within the limits and the job's own verification
+    passes (before, verify found W2 past its limit on 73 retract samples and the job failed)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robustness_cases as rc
+
+    case = rc.generate_case(0, tmp_path, seed=17)
+    res = run_job(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / "out", report_html=False))
+    assert res.status == "ok" and res.report["verify"]["ok"] is True
+    s = build_setup(JobRequest(tmp_path / case.cell, tmp_path / case.path, tmp_path / "x"))
+    rows = [ln.split(",") for ln in (tmp_path / "out" / "program.csv").read_text().splitlines() if ln[:1].isdigit()]
+    q = np.array([[float(x) for x in r[1: 1 + s.robot.n]] for r in rows])
+    assert np.all(q >= s.robot.lower - 1e-9) and np.all(q <= s.robot.upper + 1e-9)
+
+
 def test_levels_coarse_first_on_a_loop_and_fine_only_on_a_raster():
     """The coarse level runs first where it has at most 60 % of the fine level's layers (a
     roughing loop), not on a raster, whose pass ends put a layer at every turn at both levels."""

@@ -289,6 +289,36 @@ def test_relaxed_row_is_held_to_the_tilt_tolerance(job, tmp_path):
     assert "relaxed" in res.summary["contact_orientation"].note
 
 
+def test_a_joint_past_its_limit_for_a_stretch_is_one_failure(job, tmp_path):
+    """S2 past its upper limit on 12 neighbouring program rows (by 0.01 to 0.012 rad): 12 position
+    violations, one report failure with ``count`` 12 and the worst value; S3 past its limit on
+    two separate rows farther on: two failures."""
+    j = _copy(job, tmp_path)
+    prog = j / "program.csv"
+    lines = prog.read_text().splitlines()
+    rows = [k for k in _data_lines(prog) if lines[k].endswith(",process")]
+    setup = build_setup(JobRequest(j.parent / "pa10_roughing.yaml", j.parent / "head10_roughing.csv", j))
+    upper = setup.robot.upper
+    k0 = rows[len(rows) // 3]
+    for i in range(12):
+        cells = lines[k0 + i].split(",")
+        cells[2] = f"{upper[1] + 0.01 + 0.002 * (i == 7):.8f}"
+        lines[k0 + i] = ",".join(cells)
+    for k in (rows[2 * len(rows) // 3], rows[2 * len(rows) // 3] + 5):
+        cells = lines[k].split(",")
+        cells[3] = f"{upper[2] + 0.01:.8f}"
+        lines[k] = ",".join(cells)
+    prog.write_text("\n".join(lines) + "\n")
+    res = verify_job(j)
+    assert len([v for v in res.by_kind("position") if v.where == "S2"]) == 12
+    fails = [f for f in res.failures() if f["check"] == "position"]
+    s2 = [f for f in fails if f["where"] == "S2"]
+    assert len(s2) == 1 and s2[0]["count"] == 12
+    assert s2[0]["value"] == pytest.approx(upper[1] + 0.012) and f"line {k0 + 8}" in s2[0]["message"]
+    assert s2[0]["last_waypoint"] >= s2[0]["waypoint"]
+    assert [f["count"] for f in fails if f["where"] == "S3"] == [1, 1]
+
+
 def test_failures_for_the_report_name_waypoint_and_contract_kind(job, tmp_path):
     j = _copy(job, tmp_path)
     prog = j / "program.csv"

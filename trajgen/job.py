@@ -383,8 +383,10 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, wayp
     of the shoe (F's −z): at zero task error the shoe then stands d away from the tool along
     the tool's normal. Solved by the same closed loop (and null-space objectives) as the path,
     in one go; when that configuration touches something (the closed loop took the arm into
-    the held shoe, say), again in steps of ``LIFT_STEP`` along the normal, so that the
-    objectives (clearance among them) act all the way up as they do along the path.
+    the held shoe, say) or leaves the joint limits (a path end close to a limit), again in steps
+    of ``LIFT_STEP`` along the normal, so that the objectives (clearance, joint limits) act all
+    the way up as they do along the path. The result may still be outside the limits: the
+    approach and retract do not use such a pose (:func:`_assemble`).
     """
     integ = setup.integrator
 
@@ -394,7 +396,8 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, wayp
         return q, ev.position_error
 
     q, err = solve(q_full, distance)
-    if setup.scene is not None and err <= 1e-3 and setup.scene.in_collision(q[: setup.robot.n]):
+    touches = setup.scene is not None and setup.scene.in_collision(q[: setup.robot.n])
+    if err <= 1e-3 and (touches or not within_limits(setup.robot, q)):
         steps = max(1, math.ceil(distance / LIFT_STEP))
         q = q_full.copy()
         for k in range(1, steps + 1):
@@ -410,6 +413,12 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, wayp
 
 #: Step (m) of a lift-off solved along the normal (:func:`lift_off`).
 LIFT_STEP = 0.005
+
+
+def within_limits(robot, q: np.ndarray) -> bool:
+    """Are the robot joints of q (robot joints first) inside their limits?"""
+    qr = np.asarray(q[: robot.n], dtype=float)
+    return bool(np.all(qr >= robot.lower) and np.all(qr <= robot.upper))
 
 
 def _assemble(
@@ -464,7 +473,11 @@ def _assemble(
 
     def first_clear(options: list[list[np.ndarray]], reverse: bool, waypoint: int, phase: str, closer):
         hits: list[tuple[str, str]] = []
+        outside = 0
         for pts in options:
+            if not all(within_limits(r, p) for p in pts):
+                outside += 1  # a lift-off pose past a joint limit (the path ends near one)
+                continue
             legs = chain(pts[::-1] if reverse else pts)
             if setup.scene is None:
                 return legs
@@ -475,9 +488,19 @@ def _assemble(
         # every simple move touches something: plan around the obstacles, from home to the
         # farthest lift-off pose (then straight down to the path), else to a nearer one
         for pts in [*((options[1], options[0]) if len(options) > 1 else options), *closer()]:
+            if not all(within_limits(r, p) for p in pts):
+                outside += 1
+                continue
             legs = _planned_transfer(setup, pts, reverse, chain)
             if legs is not None:
                 return legs
+        if not hits and outside:
+            raise NotConvergedError(
+                f"no {phase} between home and the path within the joint limits: every lift-off pose tried "
+                "leaves them (the path ends close to a limit)",
+                [Failure(FailureKind.JOINT_LIMIT, waypoint, round(float(setup.s_mm[waypoint]), 3), 0.0, 0.0,
+                         Quantity.ANGLE, f"{phase} lift-off")],
+            )
         pair = "|".join(hits[0]) if hits else ""
         raise NotConvergedError(
             f"no collision-free {phase} between home and the path (every move tried touches {pair}); "

@@ -101,7 +101,10 @@ class VerifyResult:
         None), ``kind`` mapped to the contract's kinds (limits → ``joint_limit``, contact →
         ``tolerance``, clearance / collision → ``collision``, everything else → ``verify``),
         ``check`` (the verify kind), ``value``, ``threshold``, ``unit``, ``where`` (joint, link
-        pair or file) and ``message``."""
+        pair or file) and ``message``. Violations of one check by one joint or pair at neighbouring
+        program samples are one entry: ``count`` samples through ``last_waypoint``, with the value
+        and message of the one farthest past its threshold (a joint past its limit for a stretch is
+        one failure, not one per 4 ms sample)."""
         kinds = {
             "position": "joint_limit",
             "velocity": "joint_limit",
@@ -113,7 +116,8 @@ class VerifyResult:
             "clearance": "collision",
             "collision": "collision",
         }
-        out = []
+        out: list[dict] = []
+        runs: dict[tuple, tuple[int, int]] = {}  # (check, where, unit, threshold) -> (entry, last sample)
         for v in self.violations:
             wp = v.waypoint
             if (
@@ -125,6 +129,17 @@ class VerifyResult:
                 and v.sample < len(self.sample_times)
             ):
                 wp = int(np.argmin(np.abs(self.waypoint_times - self.sample_times[v.sample])))
+            where = v.where or v.file or ""
+            key = (v.kind, where, v.unit, repr(_plain(v.limit)))
+            run = runs.get(key)
+            if v.sample is not None and run is not None and 0 <= v.sample - run[1] <= 1:
+                prev = out[run[0]]
+                prev["count"] += 1
+                prev["last_waypoint"] = wp
+                if _beyond(v.value, v.limit) > _beyond(prev["value"], prev["threshold"]):
+                    prev["value"], prev["message"] = _plain(v.value), str(v)
+                runs[key] = (run[0], v.sample)
+                continue
             entry = {"waypoint": wp}
             if wp is not None and self.s_mm is not None and wp < len(self.s_mm):
                 entry["s_mm"] = round(float(self.s_mm[wp]), 3)
@@ -136,10 +151,14 @@ class VerifyResult:
                     "value": _plain(v.value),
                     "threshold": _plain(v.limit),
                     "unit": v.unit,
-                    "where": v.where or v.file or "",
+                    "where": where,
                     "message": str(v),
+                    "count": 1,
+                    "last_waypoint": wp,
                 }
             )
+            if v.sample is not None:
+                runs[key] = (len(out) - 1, v.sample)
         return out
 
     @property
@@ -202,6 +221,14 @@ class VerifyResult:
             },
             "violations": [v.as_dict() for v in self.violations],
         }
+
+
+def _beyond(value, limit) -> float:
+    """How far past its threshold a violation is (both numbers; 0 when either is not one)."""
+    try:
+        return abs(float(value) - float(limit))
+    except (TypeError, ValueError):
+        return 0.0
 
 
 def _plain(v):
