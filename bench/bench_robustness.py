@@ -10,6 +10,9 @@ Writes ``bench/results/robustness.json``:
 * ``feasible``: cases where the global corridor search found a corridor: the job's own search
   (``report["global_search"]["corridor"]["found"]``) when it ran, else the baseline's;
 * ``converged_on_feasible``: converged ∧ feasible over feasible (a fraction);
+* ``converged_by_stage``: the converged jobs by how they converged (``global_search.stage``:
+  ``local``, ``recovered``, ``corridor``; ``corridor_motion`` where the motion is the corridor
+  itself, IK-refined at every waypoint, because following it did not converge);
 * ``global_only_success``: cases where the sampled corridor alone, interpolated, passes verify
   (the Descartes-like baseline, :func:`global_only`), with its worst margins beside trajgen's;
 * ``timings``: median and 90th percentile of each stage's wall time per job (the keys of
@@ -139,6 +142,10 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
     failures = rep.get("failures", [])
     row.update({
         "status": status,
+        # how the job converged (global_search.stage: local / recovered / corridor) and whether its
+        # motion is the corridor itself, IK-refined (adaptation corridor_motion)
+        "stage": (rep.get("global_search") or {}).get("stage"),
+        "corridor_motion": any(a.get("event") == "corridor_motion" for a in rep.get("adaptations") or []),
         "feasible": None if feasible is None else bool(feasible),
         "verified": verified,
         "verify_violations": violations,
@@ -195,6 +202,8 @@ def summarise(rows: list[dict]) -> dict:
         "converged": len(conv),
         "converged_on_feasible": round(sum(r["status"] == "ok" for r in feas) / len(feas), 4) if feas else None,
         "verified": sum(r["verified"] for r in rows),
+        "converged_by_stage": dict(sorted(Counter(
+            "corridor_motion" if r.get("corridor_motion") else str(r.get("stage")) for r in conv).items())),
         "global_only_success": len(ok_bases) if bases else None,
         "pointwise_clear": sum(r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows),
         "converged_on_pointwise_clear": sum(
@@ -271,6 +280,23 @@ def _indices(values: list[str] | None) -> list[int] | None:
     return out
 
 
+def _case_and_row(index: int, root: Path, seed: int, objectives: list[str] | None) -> tuple[rc.Case, dict]:
+    """Generate case ``index`` into ``root`` and run it (one worker's unit of work)."""
+    case = rc.generate_case(index, root, seed=seed)
+    return case, run_case(case, root, objectives)
+
+
+def _run_parallel(indices: list[int], root: Path, seed: int, objectives: list[str] | None, jobs: int):
+    """(case, row) pairs as the worker processes finish them (each case draws from its own
+    random stream, so the order does not change a row)."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(_case_and_row, i, root, seed, objectives) for i in indices]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--case", action="append", help="run only these case indices (repeat or comma-separate)")
@@ -282,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
                     "defaults hold on cases no figure was measured on")
     ap.add_argument("--objectives", help="diagnosis only: override optimize.objectives (comma list, as "
                     "trajgen run --objectives); the suite's figures are at the default")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="cases run at once in worker processes (default 1; each job's wall time is then "
+                    "measured beside the others')")
     args = ap.parse_args(argv)
     if args.list:
         print(rc.describe_design())
@@ -291,13 +320,16 @@ def main(argv: list[str] | None = None) -> int:
     root = args.keep if args.keep is not None else Path(tempfile.mkdtemp(prefix="trajgen_robustness_"))
     root.mkdir(parents=True, exist_ok=True)
     rows, cases = [], []
+    todo = list(indices if indices is not None else range(rc.N_CASES))
     try:
         print(HEADER, flush=True)
-        for i in indices if indices is not None else range(rc.N_CASES):
-            case = rc.generate_case(i, root, seed=args.seed)
+        if args.jobs > 1:
+            done = _run_parallel(todo, root, args.seed, objectives, args.jobs)
+        else:
+            done = (_case_and_row(i, root, args.seed, objectives) for i in todo)
+        for case, row in done:
             cases.append(case)
-            rc.write_manifest(root, cases)
-            row = run_case(case, root, objectives)
+            rc.write_manifest(root, sorted(cases, key=lambda c: c.index))
             rows.append(row)
             print(case_line(row), flush=True)
             if indices is not None:
@@ -312,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(root, ignore_errors=True)
         else:
             print(f"case folders kept in {root}")
+    rows.sort(key=lambda r: r["case"])
     summary = summarise(rows)
     print_summary(summary)
     default_run = indices is None and args.seed == rc.SEED
