@@ -283,7 +283,7 @@ def test_a_track_that_jumps_walks_the_stretch_on_its_own_branch(tmp_path):
     search.search(s.poses, s.s_mm, starts)
     wa, wb = search.layer_waypoints[2], search.layer_waypoints[3]
     q0 = next(smp.q for smp in search.samples[2] if smp.solved)
-    q, ev = search._walk(q0, wa, wb, s.poses, search.rolls)
+    q, ev = search._walk(q0, wa, wb, s.poses)
     assert ev.position_error <= 2e-6 and ev.orientation_error <= 2e-5
     assert np.allclose(q, search._ik(q, s.poses[wb], 5)[0], atol=1e-6)
 

@@ -397,7 +397,7 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, wayp
 
     q, err = solve(q_full, distance)
     touches = setup.scene is not None and setup.scene.in_collision(q[: setup.robot.n])
-    if err <= 1e-3 and (touches or not within_limits(setup.robot, q)):
+    if err <= 1e-3 and (touches or not setup.robot.within_limits(q[: setup.robot.n])):
         steps = max(1, math.ceil(distance / LIFT_STEP))
         q = q_full.copy()
         for k in range(1, steps + 1):
@@ -413,12 +413,6 @@ def lift_off(setup: Setup, q_full: np.ndarray, P: pin.SE3, distance: float, wayp
 
 #: Step (m) of a lift-off solved along the normal (:func:`lift_off`).
 LIFT_STEP = 0.005
-
-
-def within_limits(robot, q: np.ndarray) -> bool:
-    """Are the robot joints of q (robot joints first) inside their limits?"""
-    qr = np.asarray(q[: robot.n], dtype=float)
-    return bool(np.all(qr >= robot.lower) and np.all(qr <= robot.upper))
 
 
 def _assemble(
@@ -475,7 +469,7 @@ def _assemble(
         hits: list[tuple[str, str]] = []
         outside = 0
         for pts in options:
-            if not all(within_limits(r, p) for p in pts):
+            if not all(r.within_limits(p) for p in pts):
                 outside += 1  # a lift-off pose past a joint limit (the path ends near one)
                 continue
             legs = chain(pts[::-1] if reverse else pts)
@@ -488,7 +482,7 @@ def _assemble(
         # every simple move touches something: plan around the obstacles, from home to the
         # farthest lift-off pose (then straight down to the path), else to a nearer one
         for pts in [*((options[1], options[0]) if len(options) > 1 else options), *closer()]:
-            if not all(within_limits(r, p) for p in pts):
+            if not all(r.within_limits(p) for p in pts):
                 outside += 1
                 continue
             legs = _planned_transfer(setup, pts, reverse, chain)

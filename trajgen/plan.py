@@ -122,7 +122,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
 
     unfollowed: list[Corridor] = []  # corridors found whose following failed (fine level last)
 
-    def corridor_motion() -> tuple[Corridor, IntegrationResult] | None:
+    def corridor_motion() -> PlanOutcome | None:
         """The last resort before a verdict: a corridor that was found but not followed, as the
         motion itself, IK-refined at every waypoint (:meth:`Corridor.refined`): exact on the path,
         with the margins the search chose instead of the local stage's optimised ones. The finest
@@ -133,7 +133,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
                 if motion.converged:
                     motion.adaptations.append({"waypoint": 0, "s_mm": 0.0, "event": "corridor_motion",
                                                "cause": "following failed", "level": c.stats.get("level")})
-                    return c, motion
+                    return PlanOutcome(motion, c, "corridor", "", timings)
         return None
 
     def follow(c: Corridor) -> IntegrationResult:
@@ -210,7 +210,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
             return PlanOutcome(loc, c, "local", "", timings)
         moved = corridor_motion()
         if moved is not None:
-            return PlanOutcome(moved[1], moved[0], "corridor", "", timings)
+            return moved
         if not c.found:
             return PlanOutcome(loc, c, "none", "infeasible", timings)
         assert res is not None
@@ -237,7 +237,7 @@ def plan(setup, mode: str | None = None) -> PlanOutcome:
         return PlanOutcome(rec, c, "recovered", "", timings)
     moved = corridor_motion()
     if moved is not None:
-        return PlanOutcome(moved[1], moved[0], "corridor", "", timings)
+        return moved
     if not c.found:
         return PlanOutcome(rec, c, "none", "infeasible", timings)
     assert res is not None

@@ -506,12 +506,8 @@ class CorridorSearch:
                     guess[n:] = last_good[t][n:]
                 if subs:
                     guess = last_good[t]  # (the secant predicts the layer, not the first step)
-                for w in subs:
-                    g = self._absorb(guess, poses[w], rolls) if roll else guess
-                    g, ok, _ = self._ik(g, poses[w], st.ik_track_iterations)
-                    if not ok:
-                        break  # (then on from the last one reached)
-                    guess = g
+                if subs:  # (on from the last one reached where a step fails)
+                    guess = self._through(guess, [poses[w] for w in subs])[0]
                 if roll and turned:
                     guess = self._absorb(guess, P, rolls)
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
@@ -522,7 +518,7 @@ class CorridorSearch:
                     # the solve jumped: Newton's step crossed into another branch's basin (a fast
                     # turn of the path). Follow the path there in small steps from the track's last
                     # solution instead, so that the track stays on its own branch
-                    walked = self._walk(last_good[t], wps[li - 1], wps[li], poses, rolls)
+                    walked = self._walk(last_good[t], wps[li - 1], wps[li], poses)
                     if walked is not None:
                         q, ev = walked
                 over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
@@ -614,7 +610,7 @@ class CorridorSearch:
             reach.append(r)
         return reach
 
-    def _walk(self, q: np.ndarray, wa: int, wb: int, poses: list[pin.SE3], rolls: np.ndarray
+    def _walk(self, q: np.ndarray, wa: int, wb: int, poses: list[pin.SE3]
               ) -> tuple[np.ndarray, TaskEvaluation | None] | None:
         """Continue a solution at waypoint ``wa`` to waypoint ``wb`` in small steps: IK at every
         waypoint between them (at most 4 × ``jump_steps`` of them, evenly), with poses interpolated
@@ -633,14 +629,22 @@ class CorridorSearch:
             A, B = poses[a], poses[b]
             d = pin.log6(A.actInv(B)).vector
             targets += [A * pin.exp6(d * (k / per)) for k in range(1, per)] + [B]
+        q, ev, ok = self._through(q, targets)
+        return (q, ev) if ok else None
+
+    def _through(self, q: np.ndarray, targets: list[pin.SE3]) -> tuple[np.ndarray, TaskEvaluation | None, bool]:
+        """IK at each target pose in turn, each from the last solution (free rolls first turned
+        to take up the frame's turn, :meth:`_absorb`). Returns the last solution reached, its task
+        evaluation (None if none) and whether every target was reached; it stops at the first
+        target a solve does not reach."""
         ev = None
         for T in targets:
-            if rolls.size:
-                q = self._absorb(q, T, rolls)
-            q, ok, ev = self._ik(q, T, st.ik_track_iterations)
+            g = self._absorb(q, T, self.rolls) if self.rolls.size else q
+            g, ok, g_ev = self._ik(g, T, self.st.ik_track_iterations)
             if not ok:
-                return None
-        return q, ev
+                return q, ev, False
+            q, ev = g, g_ev
+        return q, ev, True
 
     def _unwrapped(self, ref: np.ndarray, q: np.ndarray) -> np.ndarray:
         """q with its free rolls moved by whole turns to the values nearest ``ref``'s."""

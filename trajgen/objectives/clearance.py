@@ -66,15 +66,11 @@ class ClearanceObjective:
         """p, ∂p/∂q (n + n_v,), criticality and the closest pair at ``ctx.q``."""
         q = np.asarray(ctx.q, dtype=float)
         n = ctx.n
-        rho = self.influence
-        grad = np.zeros(q.shape[0])
         if not (ctx.need_gradient or ctx.need_value):
             # the margin only: the closest pair (the same as below's, fewer fcl calls), value 0
-            pd = self.scene.closest(q[:n], within=rho, exact=self.exact)
-            if pd is None or not pd.distance < rho:
-                return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, "")
-            crit = max(0.0, (rho - pd.distance) / (rho - self.d_min))
-            return ObjectiveValue(self.name, 0.0, grad, crit, pd.distance, self.d_min, pd.label)
+            return self._margin_only(q, n, None)
+        rho = self.influence
+        grad = np.zeros(q.shape[0])
         pairs = [pd for pd in self.scene.distances(q[:n], within=rho, exact=self.exact) if pd.distance < rho]
         gaps = np.array([rho - pd.distance for pd in pairs])
         value = 0.5 * float(gaps @ gaps) if pairs else 0.0
@@ -86,7 +82,6 @@ class ClearanceObjective:
         crit = max(0.0, (rho - closest.distance) / (rho - self.d_min))
         return ObjectiveValue(self.name, value, grad, crit, closest.distance, self.d_min, closest.label)
 
-
     def screen(self, ctx: StepContext, hard_below: float) -> tuple[ObjectiveValue, bool]:
         """The margin-only evaluation (:meth:`evaluate` with neither value nor gradient needed),
         stopping at the first pair closer than ``hard_below`` (m).
@@ -97,15 +92,19 @@ class ClearanceObjective:
         breaks the threshold (the corridor search's samples) is spared the other pairs a
         configuration in collision overlaps with.
         """
-        q = np.asarray(ctx.q, dtype=float)
+        v = self._margin_only(np.asarray(ctx.q, dtype=float), ctx.n, hard_below)
+        return v, not v.margin < hard_below
+
+    def _margin_only(self, q: np.ndarray, n: int, stop_below: float | None) -> ObjectiveValue:
+        """Value 0, no gradient; the closest pair within ρ (``stop_below``: see ``scene.closest``)."""
         rho = self.influence
         grad = np.zeros(q.shape[0])
-        pd = self.scene.closest(q[: ctx.n], within=rho, exact=self.exact, stop_below=hard_below)
+        pd = self.scene.closest(q[:n], within=rho, exact=self.exact, stop_below=stop_below)
         if pd is None or not pd.distance < rho:
-            return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, ""), True
+            return ObjectiveValue(self.name, 0.0, grad, 0.0, rho, self.d_min, "")
         crit = max(0.0, (rho - pd.distance) / (rho - self.d_min))
-        exact = not pd.distance < hard_below
-        return ObjectiveValue(self.name, 0.0, grad, crit, pd.distance, self.d_min, pd.label), exact
+        return ObjectiveValue(self.name, 0.0, grad, crit, pd.distance, self.d_min, pd.label)
+
 
 def from_context(ctx: BuildContext) -> ClearanceObjective | None:
     """The job's clearance objective (None when the cell has no collision scene)."""
