@@ -146,6 +146,31 @@ class ContactTask:
         J = Jlog @ (M.inverse().action @ JF - JT)
         return TaskEvaluation(e, J, F, T)
 
+    def evaluate_robot(self, qr: np.ndarray, held: HeldTask) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """The error and the robot joints' columns J_r of the task Jacobian at q_r, with q_v and P
+        held (:meth:`hold`): what a solve that moves only the robot needs at each iteration. The
+        same values as :meth:`evaluate`'s ``error`` and ``jacobian[:, :n]``, bit for bit (the
+        columns of the held virtual joints are left out of the products, the zero blocks of F's
+        and T's Jacobians with them). The third item completes them (:meth:`completed`)."""
+        JT_v, placement, placement_inv_action, fixed = held
+        moved, J_moved = self.robot.attached_frame_jacobian(qr, placement, placement_inv_action)
+        workpiece = self.robot_holds == "workpiece"
+        F, T = (moved, fixed) if workpiece else (fixed, moved)
+        M = F.actInv(T)
+        e = pin.log6(M).vector
+        Jlog = pin.Jlog6(M)
+        Jr = Jlog @ (M.inverse().action @ J_moved) if workpiece else Jlog @ -J_moved
+        return e, Jr, (F, T, Jlog, JT_v)
+
+    def completed(self, e: np.ndarray, Jr: np.ndarray, parts: tuple) -> TaskEvaluation:
+        """The :class:`TaskEvaluation` of an :meth:`evaluate_robot` result, the virtual joints'
+        columns added: the same as :meth:`evaluate` at that configuration."""
+        F, T, Jlog, JT_v = parts
+        J = np.empty((6, self.n + self.nv))
+        J[:, : self.n] = Jr
+        J[:, self.n :] = Jlog @ -JT_v
+        return TaskEvaluation(e, J, F, T)
+
     def error(self, q: np.ndarray, P: pin.SE3) -> np.ndarray:
         """e(q) = log6(F⁻¹T) only (for finite-difference tests and checks)."""
         n = self.n

@@ -45,6 +45,8 @@ import pinocchio as pin
 
 from ..contact import TaskEvaluation
 from ..failures import Failure, FailureKind, Quantity
+from ..ik import dls as _dls
+from ..ik import solve_ik
 from ..objectives.base import StepContext
 from .graph import Layer, Solution, best_sequence, layer_edges
 
@@ -249,60 +251,6 @@ def virtual_grid(lower: np.ndarray, upper: np.ndarray, prismatic: tuple[bool, ..
 # ---------------------------------------------------------------------------------------
 # inverse kinematics on the contact task (q_v held)
 # ---------------------------------------------------------------------------------------
-
-
-def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st: CorridorSettings) -> tuple[np.ndarray, bool, int]:
-    """Damped least squares on the robot joints, q_v held: Δq_r = J_rᵀ(J_r J_rᵀ + λ²I)⁻¹ e.
-
-    J = −∂e/∂q (:mod:`trajgen.contact`), so the step removes e to first order. λ² grows with the
-    error (Levenberg–Marquardt style); each step is bounded to 0.3 rad per joint.
-    A solve whose error has not fallen below ``ik_stall_ratio`` of its value
-    ``ik_stall_window`` iterations earlier is given up: it has stalled (a pose out of reach, a
-    start caught at a singularity), where a converging one falls fast, quadratically near the
-    end and by the clipped steps far from it. On the demo this cuts the IK work of the search
-    by 40 % and finds the same samples.
-    Returns (q, converged, iterations).
-    """
-    q, ok, it, _ = _dls(task, q, P, iterations, st)
-    return q, ok, it
-
-
-def _dls(task, q, P, iterations, st):
-    """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved)."""
-    from scipy.linalg.lapack import dpotrf, dpotrs  # loaded with toppra in any job
-
-    n = task.n
-    q = q.copy()
-    held = task.hold(q[n:], P)  # q_v and P do not change in the solve
-    history: list[float] = []
-    for it in range(iterations + 1):
-        ev = task.evaluate(q, P, held)
-        e = ev.error
-        e0, e1, e2, e3, e4, e5 = e.tolist()  # (Python floats: cheaper than numpy's for six numbers)
-        pe = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        oe = math.sqrt(e3 * e3 + e4 * e4 + e5 * e5)
-        if pe <= st.ik_position_tol and oe <= st.ik_orientation_tol:
-            return q, True, it, ev
-        if it == iterations:
-            break
-        # stalled: the error has hardly fallen over the last few steps
-        history.append(pe + 0.1 * oe)
-        w = st.ik_stall_window
-        if len(history) > w and history[-1] > st.ik_stall_ratio * history[-1 - w]:
-            return q, False, it, None
-        Jr = ev.jacobian[:, :n]
-        lam2 = 1e-6 + 1e-2 * float(e @ e)
-        A = Jr @ Jr.T
-        A.flat[::7] += lam2  # + λ²I
-        chol, info = dpotrf(A)  # SPD: Cholesky (LAPACK, a fifth of np.linalg.solve's cost)
-        if info != 0:
-            return q, False, it, None
-        dq = Jr.T @ dpotrs(chol, e)[0]
-        big = max(map(abs, dq.tolist()))
-        if big > 0.3:
-            dq *= 0.3 / big
-        q[:n] += dq
-    return q, False, iterations, None
 
 
 # ---------------------------------------------------------------------------------------
