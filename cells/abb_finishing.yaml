@@ -77,12 +77,11 @@ optimize:
   clearance_min_mm: 5
   clearance_influence_mm: 60
   manipulability_min: 0.01
-  # not the default 5 deg: over the toe cap the polishing passes take the wrist within ~14 deg of
-  # joint 5 = 0, where joints 4 and 6 swing by up to 36 deg per waypoint (59 deg at waypoint 1381),
-  # more than the default check allows (5 deg + 2 x the normal's turn), also with no objectives, with
-  # wrist-singularity avoidance and at 1-1.5 mm waypoint steps (docs/cells.md); 75 deg still flags
-  # a wrist flip (180 deg)
-  max_joint_step_deg: 75
+  # max_joint_step_deg: the default 5 deg. Over the toe cap the polishing passes take the wrist
+  # within ~14 deg of joint 5 = 0, where joints 4 and 6 swing by up to 59 deg between two
+  # waypoints; the discontinuity check bisects such steps along the path and finds them
+  # continuous (a wrist flip is not), and the retiming's knots follow the path there
+  # (docs/deviations.md, "Joint steps along a turning path")
   # the estimated wrist housings of the URDF touch at large joint-5 bends; the real wrist's
   # joint-5 range is what keeps link 6 off link 4
   allowed_contacts: [[link_4, link_6]]

@@ -20,7 +20,7 @@ from trajgen.build import build_setup
 from trajgen.job import JobRequest, run_job
 from trajgen.pathfile import PathData, write_path
 
-from .conftest import CELLS, head_of_path
+from .conftest import CELLS, head_of_path, write_cell_variant
 
 CELL = CELLS / "pa10_roughing.yaml"
 
@@ -94,23 +94,26 @@ def hood_path(tmp_path_factory):
 
 
 def test_clearance_objective_keeps_the_last_off_the_hood(tmp_path, hood_path):
-    # the local method alone (the corridor search keeps even this one clear: test_abb_roughing)
-    plain = run_job(JobRequest(CELL, hood_path, tmp_path / "plain", objectives=["joint_limits"],
+    """The cell asking for 12 mm of clearance: the local method alone without the clearance
+    objective takes the last closer to the hood and the arm's links (the corridor search keeps
+    even this one clear: test_abb_roughing); with it, the same job keeps the 12 mm."""
+    cell = write_cell_variant(tmp_path, CELL, lambda d: d["optimize"].update(clearance_min_mm=12))
+    plain = run_job(JobRequest(cell, hood_path, tmp_path / "plain", objectives=["joint_limits"],
                                report_html=False, global_search="off"))
     assert plain.status == "not_converged"
     hits = [f for f in plain.report["failures"] if f["kind"] == "collision"]
-    assert hits and all(f["value"] < 5.0 for f in hits)  # a body into the machine or a link into a link
+    assert hits and all(f["value"] < 12.0 for f in hits)  # a body towards the machine or a link towards a link
     assert not (tmp_path / "plain" / "program.csv").exists()
-    res = run_job(JobRequest(CELL, hood_path, tmp_path / "ok", report_html=False))
+    res = run_job(JobRequest(cell, hood_path, tmp_path / "ok", report_html=False))
     assert res.status == "ok", res.report.get("failures")
-    assert res.report["metrics"]["min_clearance_mm"] >= 5.0
+    assert res.report["metrics"]["min_clearance_mm"] >= 12.0
     # independent check of the final program: python-fcl on the cell's exact geometry
-    s = build_setup(JobRequest(CELL, hood_path, tmp_path / "ok"))
+    s = build_setup(JobRequest(cell, hood_path, tmp_path / "ok"))
     rows = [r for r in csv.reader(ln for ln in (tmp_path / "ok" / "program.csv").read_text().splitlines()
                                   if not ln.startswith("#"))][1:]
     q = np.array([[float(x) for x in r[1:8]] for r in rows])
     worst = min(s.scene.min_distance(qi, exact=True).distance for qi in q[::10])
-    assert worst >= 5e-3 - 1e-4
+    assert worst >= 12e-3 - 1e-4
 
 
 def test_tilt_relaxation_is_recorded_and_never_exceeds_the_tolerance(tmp_path):

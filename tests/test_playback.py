@@ -18,7 +18,7 @@ from trajgen.cli import cli
 from trajgen.report.playback import PLAYBACK_FILE, chain_fk, kinematic_chain
 from trajgen.robot import load_robot
 
-from .conftest import CELLS, ROOT, SAMPLES, head_of_path
+from .conftest import CELLS, ROOT, SAMPLES, head_of_path, write_cell_variant
 
 CELL = CELLS / "pa10_roughing.yaml"
 PATH = SAMPLES / "reference_last" / "roughing.csv"
@@ -36,9 +36,11 @@ def jobs(tmp_path_factory):
     ok = tmp / "ok"
     assert _invoke(["run", CELL, path, "--out", ok]).exit_code == 0
 
-    # without the clearance objective the last runs into the hood from waypoint 90 on
+    # a cell asking for 12 mm of clearance, run without the clearance objective: the last comes
+    # closer to the hood from waypoint 40 on
     nc = tmp / "nc"
-    res = _invoke(["run", CELL, head_of_path(tmp, PATH, 110), "--out", nc, "--objectives", "joint_limits",
+    cell = write_cell_variant(tmp, CELL, lambda d: d["optimize"].update(clearance_min_mm=12))
+    res = _invoke(["run", cell, head_of_path(tmp, PATH, 110), "--out", nc, "--objectives", "joint_limits",
                    "--global-search", "off"])
     assert res.exit_code == 3
     return {"ok": ok, "nc": nc}
@@ -160,7 +162,8 @@ def test_playback_in_headless_chromium(jobs, tmp_path):
     inside = (diff & box).sum() / diff.sum()
     assert inside > 0.97, inside
     # the not-converged job's page plays too, without errors
-    f = json.loads((jobs["nc"] / "report.json").read_text())["failures"][0]
+    f = next(f for f in json.loads((jobs["nc"] / "report.json").read_text())["failures"]
+             if f["waypoint"] <= 100 <= f["last_waypoint"])
     st, dom = _state(tmp_path, jobs["nc"] / "report.html", "#pb-wp=100", dom=True)
     assert st["status"] == "rendered" and "errors" not in st
     assert f["waypoint"] <= 100 <= f["last_waypoint"]

@@ -170,6 +170,7 @@ def build_setup(req) -> Setup:
     hv = np.array([spec.inertia_of(j) for j in tool.joint_names])
     integrator = NullSpaceIntegrator(task, objectives, monitors, hv, settings)
     integrator.turn_allowance = path_turn_allowance(poses)
+    integrator.path = poses
     integrator.on_target = target.set
     seeds = _virtual_seeds(tool, opt.seeds)
     s_mm = path.arc_length_mm()

@@ -44,6 +44,7 @@ import pinocchio as pin
 from . import nullspace as ns
 from .contact import ContactTask, TaskEvaluation
 from .failures import Failure, FailureKind, Quantity, merge_failures
+from .ik import IKTolerances, solve_ik
 from .objectives.base import Objective, ObjectiveValue, StepContext
 from .settings import STEP_ANGLE, choice, si_default, trust_bounds
 
@@ -126,6 +127,15 @@ class IntegrationResult:
 
 #: Joint motion allowed per radian of the surface normal's own turn between two waypoints.
 TURN_ALLOWANCE = 2.0
+
+#: Halvings of the path between two waypoints by which :meth:`NullSpaceIntegrator.continuous`
+#: follows a joint step beyond the allowance (down to 1/64): a jump still there is a discontinuity.
+CONTINUITY_DEPTH = 6
+
+#: The continuation's IK (:meth:`NullSpaceIntegrator.continuous`): the corridor search's
+#: tolerances and stall rule, and its budget per solve from the last solution.
+CONTINUITY_IK = IKTolerances()
+CONTINUITY_ITERATIONS = 25
 
 #: Criticality by which :meth:`NullSpaceIntegrator.settle` must improve its worst margin within
 #: its patience; a slower crawl (a start pressed against an obstacle) is over.
@@ -211,6 +221,9 @@ class NullSpaceIntegrator:
         # per waypoint, the joint step the path's own turn demands on top of max_joint_step
         # (:func:`path_turn_allowance`; None: max_joint_step alone)
         self.turn_allowance: np.ndarray | None = None
+        # the path's contact poses (set with turn_allowance): where the discontinuity check
+        # samples the path between two waypoints (:meth:`continuous`; None: it does not)
+        self.path: list[pin.SE3] | None = None
         self.relaxed_rows = np.array([r for r in range(6) if r not in st.relax_rows])
         # the fused step (:meth:`fused_step`) for the common case: the same operations as
         # :meth:`composed_step` in the same order, so the same bits, with less Python around them
@@ -438,15 +451,17 @@ class NullSpaceIntegrator:
                     break
         return q, ev, it, active
 
-    def _tight(self, ev: TaskEvaluation, relaxed: bool) -> bool:
+    def _tight(self, ev: TaskEvaluation, relaxed: bool, full: bool = False) -> bool:
+        """Is the task error within half the tolerances (``full``: within the tolerances)?"""
         st = self.settings
-        if ev.position_error > 0.5 * st.tol_position:
+        share = 1.0 if full else 0.5
+        if ev.position_error > share * st.tol_position:
             return False
         if relaxed:
             keep = [r for r in (3, 4, 5) if r not in st.relax_rows]
             ang = float(np.linalg.norm(ev.error[keep]))
-            return ang <= 0.5 * st.tol_orientation
-        return ev.orientation_error <= 0.5 * st.tol_orientation
+            return ang <= share * st.tol_orientation
+        return ev.orientation_error <= share * st.tol_orientation
 
     def seed(self, P0: pin.SE3, q_home: np.ndarray, qv_seeds: list[np.ndarray]) -> np.ndarray:
         """Start configuration: the closed loop from home (and each virtual seed) to P0; best margin wins."""
@@ -745,10 +760,55 @@ class NullSpaceIntegrator:
             allowed = st.max_joint_step
             if self.turn_allowance is not None and r.index < len(self.turn_allowance):
                 allowed += float(self.turn_allowance[r.index])
-            if d[j] > allowed:
+            if d[j] > allowed and not self.continuous(q_prev, q, r.index):
                 raw.append(self._failure(r, K.DISCONTINUITY, float(d[j]), allowed, Q.ANGLE,
                                          self.task.robot.joint_names[j]))
         return raw
+
+    def continuous(self, q_a: np.ndarray, q_b: np.ndarray, i: int) -> bool:
+        """Is the step from q_a (waypoint i − 1) to q_b (waypoint i), larger than the check allows,
+        the motion the path itself demands there, only sampled too coarsely by the waypoints?
+
+        The check of DESIGN.md §3 is meant to catch posture changes, but close to a singularity
+        (a wrist near joint 5 = 0 under a raster's toe passes) the path demands of the joints
+        several times the frame's turn per waypoint. The path between the two waypoints is
+        followed from q_a: the pose A·exp6(t·log6(A⁻¹B)), the virtual joints moved as in the step
+        (linearly), the robot joints by the minimum-norm closed loop (damped least squares, no
+        null-space objectives: :func:`trajgen.ik.solve_ik`), in steps halved until none moves the
+        robot joints by more than the check allows between the two waypoints, down to 1/64 of the
+        path between them (:data:`CONTINUITY_DEPTH`; at waypoint 1388 of the bundled polishing
+        joint 5 passes within 1° of 0 and joint 6 turns by 36°, most of it in the first pieces). The step
+        is continuous if that continuation gets there and ends within ``max_joint_step`` of q_b:
+        what is left over is motion the path does not demand (a redundant arm's self-motion), and
+        it is held to the check as before. A posture change (a wrist flip θ4 + π, −θ5, θ6 + π)
+        ends the continuation on the old posture, a jump does not shrink with the halves: both
+        stay discontinuities. Only where the path's frame itself turns by no more than the
+        allowance: a sharper turn (a corner of the feed direction) is the path's, and stays a
+        discontinuity whatever the arm does. The continuation meets the whole pose: at a waypoint
+        whose tilt was relaxed it may end off the integrator's configuration by the tilt's share.
+        """
+        if self.path is None or not 0 < i < len(self.path):
+            return False
+        st, n, task = self.settings, self.n, self.task
+        A, B = self.path[i - 1], self.path[i]
+        twist = pin.log6(A.actInv(B)).vector
+        turn = 0.0 if self.turn_allowance is None or i >= len(self.turn_allowance) else float(self.turn_allowance[i])
+        if float(np.linalg.norm(twist[3:])) > st.max_joint_step + turn:
+            return False  # the path's own frame turns further than the joints may: a corner of the path
+
+        def follow(q: np.ndarray, ta: float, tb: float, depth: int) -> np.ndarray | None:
+            g = q.copy()
+            g[n:] = q_a[n:] + tb * (q_b[n:] - q_a[n:])
+            g, ok, _ = solve_ik(task, g, A * pin.exp6(tb * twist), CONTINUITY_ITERATIONS, CONTINUITY_IK)
+            if ok and float(np.abs(g[:n] - q[:n]).max()) <= st.max_joint_step + turn:
+                return g
+            if depth == 0:
+                return None
+            mid = follow(q, ta, 0.5 * (ta + tb), depth - 1)
+            return None if mid is None else follow(mid, 0.5 * (ta + tb), tb, depth - 1)
+
+        end = follow(q_a, 0.0, 1.0, CONTINUITY_DEPTH)
+        return end is not None and float(np.abs(end[:n] - q_b[:n]).max()) <= st.max_joint_step
 
     def _prismatic(self, name: str) -> bool:
         tool = self.task.tool
