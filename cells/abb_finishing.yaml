@@ -79,8 +79,8 @@ optimize:
   manipulability_min: 0.01
   # max_joint_step_deg: the default 5 deg. Over the toe cap the polishing passes take the wrist
   # within ~14 deg of joint 5 = 0, where joints 4 and 6 swing by up to 59 deg between two
-  # waypoints; the discontinuity check bisects such steps along the path and finds them
-  # continuous (a wrist flip is not), and the retiming's knots follow the path there
+  # waypoints; the discontinuity check follows such steps along the path and finds them the
+  # path's demand (a wrist flip is not), and the retiming's knots follow the path there
   # (docs/deviations.md, "Joint steps along a turning path")
   # the estimated wrist housings of the URDF touch at large joint-5 bends; the real wrist's
   # joint-5 range is what keeps link 6 off link 4

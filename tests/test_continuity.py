@@ -1,7 +1,7 @@
-"""The discontinuity check's bisection (NullSpaceIntegrator.continuous, docs/deviations.md "Joint
+"""The discontinuity check's continuation along the path (NullSpaceIntegrator.continuous, docs/deviations.md "Joint
 steps along a turning path"): a continuous motion close to a wrist singularity, which turns joints
 4 and 6 by several times the frame's turn between two waypoints, is not a discontinuity; a wrist
-flip between the same two poses is, however coarse or fine the waypoints."""
+flip between the same two poses is, and so is a redundant arm's self-motion."""
 
 from __future__ import annotations
 
@@ -58,9 +58,9 @@ def test_a_continuous_swing_near_the_wrist_singularity_is_no_discontinuity(setup
     step = float(np.abs(q_b - q_a)[: setup.robot.n].max())
     allowed = integ.settings.max_joint_step + float(integ.turn_allowance[1])
     assert step > 2.0 * allowed  # far beyond what the per-waypoint rule allows
-    assert integ.continuous(q_a, q_b, 1)
+    assert integ.continuous(q_a, q_b, 1, allowed)
     assert not [f for f in integ.waypoint_failures(_record(q_b), q_a, q_b) if f.kind == "discontinuity"]
-    # without the path's poses the check cannot bisect: the step is a discontinuity
+    # without the path's poses the check cannot follow the step: it is a discontinuity
     integ.path = None
     (f,) = [f for f in integ.waypoint_failures(_record(q_b), q_a, q_b) if f.kind == "discontinuity"]
     assert f.where == "joint_4" and f.value == pytest.approx(step)
@@ -81,7 +81,7 @@ def test_a_wrist_flip_is_a_discontinuity(setup):
     assert ev.position_error < 1e-9 and ev.orientation_error < 1e-9  # the same pose
     integ.path = [P, P]
     integ.turn_allowance = path_turn_allowance(integ.path)
-    assert not integ.continuous(q_a, q_f, 1)
+    assert not integ.continuous(q_a, q_f, 1, integ.settings.max_joint_step)
     (f,) = [f for f in integ.waypoint_failures(_record(q_f), q_a, q_f) if f.kind == "discontinuity"]
     assert f.value == pytest.approx(math.pi)
 
@@ -108,5 +108,5 @@ def test_self_motion_beyond_the_step_rule_is_a_discontinuity(tmp_path):
     assert np.all(q[:n] >= s.robot.lower) and np.all(q[:n] <= s.robot.upper)
     integ.path = [P, P]
     integ.turn_allowance = path_turn_allowance(integ.path)
-    assert not integ.continuous(q_a, q, 1)
+    assert not integ.continuous(q_a, q, 1, integ.settings.max_joint_step)
     assert [f for f in integ.waypoint_failures(_record(q), q_a, q) if f.kind == "discontinuity"]

@@ -451,17 +451,15 @@ class NullSpaceIntegrator:
                     break
         return q, ev, it, active
 
-    def _tight(self, ev: TaskEvaluation, relaxed: bool, full: bool = False) -> bool:
-        """Is the task error within half the tolerances (``full``: within the tolerances)?"""
+    def _tight(self, ev: TaskEvaluation, relaxed: bool) -> bool:
         st = self.settings
-        share = 1.0 if full else 0.5
-        if ev.position_error > share * st.tol_position:
+        if ev.position_error > 0.5 * st.tol_position:
             return False
         if relaxed:
             keep = [r for r in (3, 4, 5) if r not in st.relax_rows]
             ang = float(np.linalg.norm(ev.error[keep]))
-            return ang <= share * st.tol_orientation
-        return ev.orientation_error <= share * st.tol_orientation
+            return ang <= 0.5 * st.tol_orientation
+        return ev.orientation_error <= 0.5 * st.tol_orientation
 
     def seed(self, P0: pin.SE3, q_home: np.ndarray, qv_seeds: list[np.ndarray]) -> np.ndarray:
         """Start configuration: the closed loop from home (and each virtual seed) to P0; best margin wins."""
@@ -760,14 +758,15 @@ class NullSpaceIntegrator:
             allowed = st.max_joint_step
             if self.turn_allowance is not None and r.index < len(self.turn_allowance):
                 allowed += float(self.turn_allowance[r.index])
-            if d[j] > allowed and not self.continuous(q_prev, q, r.index):
+            if d[j] > allowed and not self.continuous(q_prev, q, r.index, allowed):
                 raw.append(self._failure(r, K.DISCONTINUITY, float(d[j]), allowed, Q.ANGLE,
                                          self.task.robot.joint_names[j]))
         return raw
 
-    def continuous(self, q_a: np.ndarray, q_b: np.ndarray, i: int) -> bool:
+    def continuous(self, q_a: np.ndarray, q_b: np.ndarray, i: int, allowed: float) -> bool:
         """Is the step from q_a (waypoint i − 1) to q_b (waypoint i), larger than the check allows,
         the motion the path itself demands there, only sampled too coarsely by the waypoints?
+        ``allowed``: the joint step the check allows there (``max_joint_step`` + the turn allowance).
 
         The check of DESIGN.md §3 is meant to catch posture changes, but close to a singularity
         (a wrist near joint 5 = 0 under a raster's toe passes) the path demands of the joints
@@ -789,18 +788,17 @@ class NullSpaceIntegrator:
         """
         if self.path is None or not 0 < i < len(self.path):
             return False
-        st, n, task = self.settings, self.n, self.task
+        n, task = self.n, self.task
         A, B = self.path[i - 1], self.path[i]
         twist = pin.log6(A.actInv(B)).vector
-        turn = 0.0 if self.turn_allowance is None or i >= len(self.turn_allowance) else float(self.turn_allowance[i])
-        if float(np.linalg.norm(twist[3:])) > st.max_joint_step + turn:
+        if float(np.linalg.norm(twist[3:])) > allowed:
             return False  # the path's own frame turns further than the joints may: a corner of the path
 
         def follow(q: np.ndarray, ta: float, tb: float, depth: int) -> np.ndarray | None:
             g = q.copy()
             g[n:] = q_a[n:] + tb * (q_b[n:] - q_a[n:])
             g, ok, _ = solve_ik(task, g, A * pin.exp6(tb * twist), CONTINUITY_ITERATIONS, CONTINUITY_IK)
-            if ok and float(np.abs(g[:n] - q[:n]).max()) <= st.max_joint_step + turn:
+            if ok and float(np.abs(g[:n] - q[:n]).max()) <= allowed:
                 return g
             if depth == 0:
                 return None
@@ -808,7 +806,7 @@ class NullSpaceIntegrator:
             return None if mid is None else follow(mid, 0.5 * (ta + tb), tb, depth - 1)
 
         end = follow(q_a, 0.0, 1.0, CONTINUITY_DEPTH)
-        return end is not None and float(np.abs(end[:n] - q_b[:n]).max()) <= st.max_joint_step
+        return end is not None and float(np.abs(end[:n] - q_b[:n]).max()) <= self.settings.max_joint_step
 
     def _prismatic(self, name: str) -> bool:
         tool = self.task.tool
