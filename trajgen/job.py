@@ -39,6 +39,7 @@ from .retime.approach import jerk_limited_move
 from .trajectory import JointTrajectory
 from .transfer import MAX_VIAS, TransferPlanner, TransferSettings
 from .verify import verify_job
+from .verify.result import VerifyResult
 
 if TYPE_CHECKING:
     from .retime.toppra_stretch import ProcessTiming
@@ -128,7 +129,7 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     timings.update({f"integrate_{k}": v for k, v in outcome.timings.items()})
     report = _base_report(req, inputs, "ok", setup)
     report["metrics"] = _metrics(setup, result)
-    report["adaptations"] = result.adaptations
+    report["adaptations"] = list(result.adaptations)  # the retiming may add its own
     report["global_search"] = outcome.summary()
     clear_program_files(out)
     metrics_text = metrics_csv(setup, result)
@@ -171,55 +172,60 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
     if outcome.diagnosis:
         return not_converged(outcome.failures)
 
-    t2 = time.perf_counter()
     # toppra (and the matplotlib it imports) is heavy: loaded only when a job gets as far as retiming
     from .retime.toppra_stretch import retime_process
 
-    try:
-        timing = retime_process(
-            setup.s_mm * 1e-3,
-            result.q[:, : setup.robot.n],
-            setup.robot.velocity,
-            setup.robot.acceleration,
-            setup.feed_speed,
-            setup.cell.output.rate_hz,
-            lower=setup.robot.lower,
-            upper=setup.robot.upper,
-            between=between_knots(setup, result.q),
-        )
-        traj = _assemble(setup, timing, req, result.q[0], result.q[-1])
-    except NotConvergedError as exc:
-        timings["retime"] = time.perf_counter() - t2
-        return not_converged(exc.failures)
-    timings["retime"] = time.perf_counter() - t2
+    between = between_knots(setup, result.q)
+    refine: list[tuple[float, float]] = []  # stretches (s, m) where the spline gets shape-keeping knots
+    for round_ in range(REFINE_ROUNDS + 1):
+        t2 = time.perf_counter()
+        try:
+            timing = retime_process(
+                setup.s_mm * 1e-3,
+                result.q[:, : setup.robot.n],
+                setup.robot.velocity,
+                setup.robot.acceleration,
+                setup.feed_speed,
+                setup.cell.output.rate_hz,
+                lower=setup.robot.lower,
+                upper=setup.robot.upper,
+                between=between,
+                refine=refine,
+            )
+            traj = _assemble(setup, timing, req, result.q[0], result.q[-1])
+        except NotConvergedError as exc:
+            timings["retime"] = timings.get("retime", 0.0) + time.perf_counter() - t2
+            return not_converged(exc.failures)
+        timings["retime"] = timings.get("retime", 0.0) + time.perf_counter() - t2
 
-    t3 = time.perf_counter()
-    formats = req.formats or setup.cell.output.formats
-    if "csv" not in formats:
-        formats = ["csv", *formats]
-    options = {
-        "rapid_max_lines": setup.cell.output.rapid_max_lines,
-        "krl_max_lines": setup.cell.output.krl_max_lines,
-    }
-    written = write_programs(traj, out, formats, "program", options)
-    if req.report_html:
-        from .report.playback import write_playback  # pinocchio, trimesh: only with a report
+        t3 = time.perf_counter()
+        formats = req.formats or setup.cell.output.formats
+        if "csv" not in formats:
+            formats = ["csv", *formats]
+        options = {
+            "rapid_max_lines": setup.cell.output.rapid_max_lines,
+            "krl_max_lines": setup.cell.output.krl_max_lines,
+        }
+        written = write_programs(traj, out, formats, "program", options)
+        if req.report_html:
+            from .report.playback import write_playback  # pinocchio, trimesh: only with a report
 
-        write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
-        played = True
-    atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
-    atomic_write_text(out / "metrics.csv", metrics_text)
-    m = report["metrics"]
-    m["duration_s"] = round(traj.duration, 4)
-    m["process_duration_s"] = round(timing.duration, 4)
-    m["cycle_time_s"] = round(traj.duration, 4)
-    m["feed_speed_share"] = round(timing.feed_share, 4)
-    m["retime_attempts"] = timing.attempts
-    m["samples"] = int(len(traj.t))
-    report["outputs"] = sorted(p.name for p in written) + ["metrics.csv", "waypoints.csv"]
-    atomic_write_text(out / "report.json", _dump(report))
-    timings["write"] = time.perf_counter() - t3
-    if req.verify:
+            write_playback(setup, result, out, traj)  # the report's animated playback of program.csv
+            played = True
+        atomic_write_text(out / "waypoints.csv", waypoints_csv(setup, result, traj))
+        atomic_write_text(out / "metrics.csv", metrics_text)
+        m = report["metrics"]
+        m["duration_s"] = round(traj.duration, 4)
+        m["process_duration_s"] = round(timing.duration, 4)
+        m["cycle_time_s"] = round(traj.duration, 4)
+        m["feed_speed_share"] = round(timing.feed_share, 4)
+        m["retime_attempts"] = timing.attempts
+        m["samples"] = int(len(traj.t))
+        report["outputs"] = sorted(p.name for p in written) + ["metrics.csv", "waypoints.csv"]
+        atomic_write_text(out / "report.json", _dump(report))
+        timings["write"] = timings.get("write", 0.0) + time.perf_counter() - t3
+        if not req.verify:
+            break
         # the independent checker (trajgen verify) must pass before a job is declared ok; in this
         # process it reuses the robot model and the scene built above (the same result as the CLI's)
         t4 = time.perf_counter()
@@ -227,11 +233,18 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
             check = verify_job(out, setup)
         except InputError as exc:  # the folder we just wrote is inconsistent: our bug
             raise RuntimeError(f"verification could not read the job just written: {exc}") from exc
-        timings["verify"] = time.perf_counter() - t4
+        timings["verify"] = timings.get("verify", 0.0) + time.perf_counter() - t4
         report["verify"] = check.report_block()
-        if not check.ok:
+        if check.ok:
+            atomic_write_text(out / "report.json", _dump(report))
+            break
+        stretches = ringing_stretches(check, setup.s_mm, REFINE_REACH * (round_ + 1))
+        if stretches is None or round_ == REFINE_ROUNDS:
             return not_converged(check.failures())
-        atomic_write_text(out / "report.json", _dump(report))
+        refine.extend((lo, hi) for lo, hi, _ in stretches)
+        report["adaptations"].extend(
+            {"waypoint": j, "s_mm": float(setup.s_mm[j]), "event": "refine_knots"} for _, _, j in stretches
+        )
     t5 = time.perf_counter()
     _html(out, req)
     timings["report"] = time.perf_counter() - t5
@@ -335,6 +348,41 @@ def _clearance_beyond_influence(setup: Setup, qr: np.ndarray, rho: float, reach:
             if pd.distance < best:
                 best, label = pd.distance, pd.label
     return best, label
+
+
+#: Rounds in which the job refines the retiming's knots after its own check of the written program
+#: found the clearance lost between waypoints (:func:`ringing_stretches`).
+REFINE_ROUNDS = 2
+#: Waypoint intervals on each side of such a finding whose knots a round refines (times the round).
+REFINE_REACH = 3
+
+
+def ringing_stretches(check: VerifyResult, s_mm: np.ndarray, reach: int) -> list[tuple[float, float, int]] | None:
+    """Where the retiming's spline, not the integrated motion, lost the clearance: (s from, s to
+    (m), waypoint) per stretch, or None when refining the spline cannot mend the findings.
+
+    The integrator holds clearance_min at the waypoints; the program's C² spline can ring
+    between them where the steps change abruptly, and a process sample there comes closer.
+    Every violation must be such a sample (a ``clearance`` or ``collision`` finding at a row of
+    program.csv between the first and the last waypoint's time); a finding at a waypoint, in the
+    approach or the retract (ruckig's moves), or of any other check is not the spline's, and
+    the job fails as before. Each finding in the interval of waypoints j, j + 1 asks for the
+    intervals from j − ``reach`` to j + 1 + ``reach``.
+    """
+    wt, st = check.waypoint_times, check.sample_times
+    if wt is None or st is None or len(wt) < 2 or not check.violations:
+        return None
+    found: dict[int, tuple[float, float, int]] = {}
+    for v in check.violations:
+        if v.kind not in ("clearance", "collision") or v.sample is None or v.file != "program.csv":
+            return None
+        t = float(st[v.sample])
+        if not wt[0] < t < wt[-1]:
+            return None
+        j = int(np.clip(np.searchsorted(wt, t, side="right") - 1, 0, len(wt) - 2))
+        lo, hi = max(0, j - reach), min(len(wt) - 1, j + 1 + reach)
+        found.setdefault(j, (1e-3 * float(s_mm[lo]), 1e-3 * float(s_mm[hi]), j))
+    return [found[j] for j in sorted(found)]
 
 
 #: A waypoint-to-waypoint joint step (rad) beyond which the retiming gets knots on the path between.

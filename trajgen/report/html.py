@@ -648,6 +648,11 @@ def render_html_report(job: Job) -> str:
     if recover:
         parts.append(f"<p>Automatic recovery: {esc(len(recover))} stretch(es) integrated again with other "
                      "settings after a failure (report.json, adaptations).</p>")
+    refined = [a for a in adapt if a.get("event") == "refine_knots"]
+    if refined:
+        parts.append(f"<p>Retiming refined: {esc(len(refined))} stretch(es) where the first program's spline "
+                     "came closer than clearance_min between waypoints got shape-keeping knots, and the "
+                     "program was written and checked again (report.json, adaptations).</p>")
     if any(a.get("event") == "corridor_motion" for a in adapt):
         parts.append("<p>The motion is the global search's corridor, solved exactly at every waypoint: the "
                      "local stage did not converge along it, so the margins are the search's, not optimised "

@@ -1,7 +1,8 @@
 """Time-optimal retiming of the process stretch with TOPP-RA (DESIGN.md §5).
 
 The geometric path is a cubic spline q(s) through the robot-joint waypoints (with extra
-knots where it would otherwise leave a position limit between waypoints),
+knots where it would otherwise leave a position limit between waypoints, and in the stretches
+the caller asks to have refined, :func:`_refined_knots`),
 parameterised by s, the contact point's arc length on the shoe (m). Virtual joints carry
 no motor and are left out. Constraints:
 
@@ -127,6 +128,38 @@ def _knots_inside_limits(
     return s_k, X_k
 
 
+#: Pieces into which :func:`_refined_knots` splits each knot interval of a refined stretch.
+REFINE_PIECES = 4
+
+
+def _refined_knots(
+    s_k: np.ndarray, X_k: np.ndarray, stretches: list[tuple[float, float]], pieces: int = REFINE_PIECES
+) -> tuple[np.ndarray, np.ndarray]:
+    """Knots that keep the C² spline from ringing in the given stretches (s ranges, m).
+
+    A cubic spline through a sequence whose steps change abruptly (a joint that steps 3.6° between
+    two waypoints where its neighbours step 0.35°) overshoots on both sides, for a couple of
+    intervals: the program then leaves the waypoints' motion where nothing demanded it (and a
+    clearance held at the waypoints is lost between them). Inside the stretches every knot
+    interval is split into ``pieces`` by points of the shape-preserving PCHIP through the
+    knots, which stays between its neighbouring values and follows the waypoints' motion; the
+    spline through the denser knots keeps to that shape. The knots themselves are kept.
+    """
+    if not stretches:
+        return s_k, X_k
+    inside = np.zeros(len(s_k) - 1, dtype=bool)
+    for lo, hi in stretches:
+        inside |= (s_k[1:] > lo) & (s_k[:-1] < hi)
+    seg = np.nonzero(inside)[0]
+    if not len(seg):
+        return s_k, X_k
+    t = np.arange(1, pieces) / pieces
+    s_new = (s_k[seg, None] + t[None, :] * (s_k[seg + 1] - s_k[seg])[:, None]).ravel()
+    X_new = PchipInterpolator(s_k, X_k, axis=0)(s_new)
+    order = np.argsort(np.concatenate([s_k, s_new]), kind="stable")
+    return np.concatenate([s_k, s_new])[order], np.vstack([X_k, X_new])[order]
+
+
 def retime_process(
     s_wp: np.ndarray,
     q_wp: np.ndarray,
@@ -139,6 +172,7 @@ def retime_process(
     lower: np.ndarray | None = None,
     upper: np.ndarray | None = None,
     between: tuple[np.ndarray, np.ndarray] | None = None,
+    refine: list[tuple[float, float]] | None = None,
 ) -> ProcessTiming:
     """Retime the process stretch and sample it at ``rate_hz``.
 
@@ -162,6 +196,10 @@ def retime_process(
         Extra knots (s (m), q (rad) rows) strictly between waypoints: configurations on the path
         between two waypoints whose joints move far (``job.between_knots``), so that the spline
         follows the contact there instead of cutting across in joint space.
+    refine:
+        Stretches (s from, s to; m) where the spline must not ring: their knot intervals are
+        split by shape-preserving points (:func:`_refined_knots`). The job asks for them where
+        its check of the written program found the spline off the waypoints' motion.
 
     Raises
     ------
@@ -181,6 +219,7 @@ def retime_process(
         X_k = np.vstack([X_k, np.column_stack([qb, sb])])[order]
         j = np.searchsorted(s_k, sb)
         dense = np.concatenate([sb, 0.5 * (s_k[j - 1] + sb), 0.5 * (sb + s_k[np.minimum(j + 1, len(s_k) - 1)])])
+    s_k, X_k = _refined_knots(s_k, X_k, list(refine or []))
     if lower is not None and upper is not None:
         s_k, X_k = _knots_inside_limits(s_k, X_k, np.asarray(lower, float), np.asarray(upper, float))
     path = toppra.SplineInterpolator(s_k, X_k)
