@@ -121,6 +121,12 @@ def test_augmented_jacobian_matches_finite_differences(pa10, mode, name):
         np.testing.assert_array_equal(ev_held.error, ev.error)
         np.testing.assert_array_equal(ev_held.jacobian, ev.jacobian)
         np.testing.assert_array_equal(ev_held.T.homogeneous, ev.T.homogeneous)
+        # kept for the next solve at the same q_v and P (copies, not the same objects), not for others
+        assert task.hold(qv.copy(), pin.SE3(P.rotation.copy(), P.translation.copy())) is held
+        P2 = pin.SE3(P.rotation, P.translation + np.array([1e-9, 0.0, 0.0]))
+        assert task.hold(qv, P2) is not held
+        for a, b in zip(task.hold(qv, P2), task._hold(qv, P2), strict=True):
+            np.testing.assert_array_equal(getattr(a, "homogeneous", a), getattr(b, "homogeneous", b))
 
 
 def test_contact_frames_coincide_at_zero_error(pa10):

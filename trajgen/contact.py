@@ -52,6 +52,10 @@ class TaskEvaluation:
         return math.hypot(*self.error[3:].tolist())
 
 
+#: How many (q_v, P) parts :meth:`ContactTask.hold` keeps before it starts again.
+HELD_CACHE = 512
+
+
 class HeldTask(NamedTuple):
     """The parts of the contact task that stay fixed while q_v and P are held (:meth:`ContactTask.hold`)."""
 
@@ -101,6 +105,7 @@ class ContactTask:
         self._Cinv_action = self.C.inverse().action
         self.n = robot.n
         self.nv = tool.n
+        self._held: dict[bytes, HeldTask] = {}  # hold()'s parts by (q_v, P)
 
     @property
     def dof(self) -> int:
@@ -111,8 +116,19 @@ class ContactTask:
 
         A solve that holds q_v at one waypoint (the corridor search's IK) evaluates the task many
         times with only q_r changing: the tool frame V(q_v)·C, its Jacobian columns and the frames
-        that do not move with the robot are then computed once.
+        that do not move with the robot are then computed once. They are kept for the next solves
+        at the same q_v and P (the search's branches of one grid cell, a retry from another start):
+        the same values, looked up by the exact bytes of q_v and P.
         """
+        key = qv.tobytes() + P.translation.tobytes() + P.rotation.tobytes()
+        held = self._held.get(key)
+        if held is None:
+            if len(self._held) >= HELD_CACHE:
+                self._held.clear()
+            held = self._held[key] = self._hold(qv, P)
+        return held
+
+    def _hold(self, qv: np.ndarray, P: pin.SE3) -> HeldTask:
         V, Jv = self.tool.frame_and_jacobian(qv)
         VC = V * self.C
         if self.robot_holds == "workpiece":
@@ -129,7 +145,7 @@ class ContactTask:
         """
         n, nv = self.n, self.nv
         qr = q[:n]
-        JT_v, placement, placement_inv_action, fixed = self.hold(q[n:], P) if held is None else held
+        JT_v, placement, placement_inv_action, fixed = self._hold(q[n:], P) if held is None else held
         JT = np.zeros((6, n + nv))
         JF = np.zeros((6, n + nv))
         JT[:, n:] = JT_v

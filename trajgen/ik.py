@@ -28,6 +28,20 @@ class IKTolerances:
     ik_stall_ratio: float = 0.9  # this many iterations before has stalled, and is given up
 
 
+_CHOLESKY: tuple | None = None
+
+
+def _lapack() -> tuple:
+    """LAPACK's Cholesky factor and solve (scipy), imported on the first solve: the command line
+    starts without scipy, which a job loads with toppra anyway."""
+    global _CHOLESKY
+    if _CHOLESKY is None:
+        from scipy.linalg.lapack import dpotrf, dpotrs
+
+        _CHOLESKY = (dpotrf, dpotrs)
+    return _CHOLESKY
+
+
 def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.ndarray, bool, int]:
     """Damped least squares on the robot joints, q_v held: Δq_r = J_rᵀ(J_r J_rᵀ + λ²I)⁻¹ e.
 
@@ -46,8 +60,7 @@ def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.n
 
 def dls(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.ndarray, bool, int, TaskEvaluation | None]:
     """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved)."""
-    from scipy.linalg.lapack import dpotrf, dpotrs  # loaded with toppra in any job
-
+    dpotrf, dpotrs = _lapack()
     n = task.n
     q = q.copy()
     held = task.hold(q[n:], P)  # q_v and P do not change in the solve
