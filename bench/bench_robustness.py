@@ -1,12 +1,16 @@
 """Robustness suite (issue 16, item 5): generated cells nobody tuned, every ``optimize`` key at its default.
 
 The cases come from ``bench/robustness_cases.py`` (fixed seed; see its docstring for how robots,
-lasts and sizes, paths, tool placements and homes are drawn). Each case runs the real flow,
-``trajgen.job.run_job(JobRequest(cell, path, out, report_html=False, verify=False))``, and an ``ok``
-job is then checked by ``trajgen verify`` (``trajgen.verify.verify_job``, what the command runs).
+lasts and sizes, paths, tool placements and homes are drawn). Each case runs the real flow as
+``trajgen run`` does, ``trajgen.job.run_job(JobRequest(cell, path, out, report_html=False))``: with
+the job's own verify gate, and the retiming's refinement rounds that the gate can ask for. An ``ok``
+job is then checked again from its folder alone by ``trajgen verify`` (``trajgen.verify.verify_job``
+without the job's setup: the inputs reloaded, what the command runs).
 Writes ``bench/results/robustness.json``:
 
-* ``cases``, ``converged`` (job status ok), ``verified`` (the written program passes verify);
+* ``cases``; ``converged``: the integration and the retiming gave a program (job status ok, or
+  not converged only because the job's own verify refused the program: ``report["verify"]`` with
+  ``ok`` false); ``verified``: the job is ok and its folder passes ``trajgen verify``;
 * ``feasible``: cases where the global corridor search found a corridor: the job's own search
   (``report["global_search"]["corridor"]["found"]``) when it ran, else the baseline's;
 * ``converged_on_feasible``: converged ∧ feasible over feasible (a fraction);
@@ -111,7 +115,7 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
         "tool_rpy_deg": case.tool_rpy_deg, "mount_yaw_deg": case.mount_yaw_deg, "waypoints": case.waypoints,
     }
     t0 = time.perf_counter()
-    req = JobRequest(cell, path, folder / "job", report_html=False, verify=False, objectives=objectives)
+    req = JobRequest(cell, path, folder / "job", report_html=False, objectives=objectives)
     timings: dict[str, float] = {}
     try:
         res = run_job(req)
@@ -122,12 +126,16 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
     except Exception as exc:  # an internal error is a result of the suite too, not its end
         status, rep, message = "error", {}, f"internal: {type(exc).__name__}: {exc}"
     verified, violations = False, None
+    gate = rep.get("verify") if isinstance(rep.get("verify"), dict) else None
+    refused = status == "not_converged" and gate is not None and not gate.get("ok", True)
+    if refused:  # a program was written, and the job's own verify refused it (its failures are the report's)
+        violations = gate.get("violations")
     if status == "ok":
         from trajgen.verify import verify_job
 
         t1 = time.perf_counter()
         check = verify_job(folder / "job")
-        timings["verify"] = time.perf_counter() - t1
+        timings["verify_cli"] = time.perf_counter() - t1
         verified, violations = check.ok, len(check.violations)
         if not check.ok:
             rep.setdefault("failures", []).extend(check.failures())
@@ -142,6 +150,7 @@ def run_case(case: rc.Case, root: Path, objectives: list[str] | None = None) -> 
     failures = rep.get("failures", [])
     row.update({
         "status": status,
+        "converged": status == "ok" or refused,
         # how the job converged (global_search.stage: local / recovered / corridor) and whether its
         # motion is the corridor itself, IK-refined (adaptation corridor_motion)
         "stage": (rep.get("global_search") or {}).get("stage"),
@@ -174,10 +183,15 @@ def _worst(rows: list[dict], key: str):
     return min(vals) if vals else None
 
 
+def _converged(r: dict) -> bool:
+    """A program was made (rows written before the ``converged`` field: status ok)."""
+    return bool(r.get("converged", r["status"] == "ok"))
+
+
 def summarise(rows: list[dict]) -> dict:
     """The suite's figures (see the module doc)."""
     n = len(rows)
-    conv = [r for r in rows if r["status"] == "ok"]
+    conv = [r for r in rows if _converged(r)]
     known = [r for r in rows if r["feasible"] is not None]
     feas = [r for r in known if r["feasible"]]
     bases = [r["global_only"] for r in rows if r["global_only"] is not None]
@@ -188,9 +202,9 @@ def summarise(rows: list[dict]) -> dict:
         rs = [r for r in rows if r["robot"] == rb]
         by_robot[rb] = {
             "cases": len(rs),
-            "converged": sum(r["status"] == "ok" for r in rs),
+            "converged": sum(_converged(r) for r in rs),
             "verified": sum(r["verified"] for r in rs),
-            "by_kind": {k: f"{sum(r['status'] == 'ok' for r in rs if r['kind'] == k)}/"
+            "by_kind": {k: f"{sum(_converged(r) for r in rs if r['kind'] == k)}/"
                            f"{sum(r['kind'] == k for r in rs)}" for k in ("roughing", "raster")},
             "failure_kinds": dict(sorted(Counter(k for r in rs for k in r["failure_kinds"]).items())),
         }
@@ -200,14 +214,14 @@ def summarise(rows: list[dict]) -> dict:
         "feasible": len(feas) if known else None,
         "feasible_reported": len(known),  # cases whose report says whether a corridor was found
         "converged": len(conv),
-        "converged_on_feasible": round(sum(r["status"] == "ok" for r in feas) / len(feas), 4) if feas else None,
+        "converged_on_feasible": round(sum(_converged(r) for r in feas) / len(feas), 4) if feas else None,
         "verified": sum(r["verified"] for r in rows),
         "converged_by_stage": dict(sorted(Counter(
             "corridor_motion" if r.get("corridor_motion") else str(r.get("stage")) for r in conv).items())),
         "global_only_success": len(ok_bases) if bases else None,
         "pointwise_clear": sum(r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows),
         "converged_on_pointwise_clear": sum(
-            r["status"] == "ok" and r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows
+            _converged(r) and r["pointwise"]["clear"] == r["pointwise"]["sampled"] for r in rows
         ),
         "worst_margins": {
             "trajgen": {"min_joint_margin_deg": _worst(conv, "min_joint_margin_deg"),
