@@ -151,6 +151,9 @@ def test_the_job_refines_the_stretch_its_check_found_and_then_passes(head, monke
     assert lo == pytest.approx(1e-3 * s[j - job.REFINE_REACH])
     assert hi == pytest.approx(1e-3 * s[j + 1 + job.REFINE_REACH])
     assert refine[0]["s_mm"] == pytest.approx(s[j])
+    # the folder holds the refined program's files only, each listed in report.json
+    files = sorted(p.name for p in (tmp / "one").iterdir() if p.name.startswith("program"))
+    assert files and set(files) <= set(res.report["outputs"])
 
 
 def test_a_finding_refinement_does_not_mend_fails_the_job_after_the_last_round(head, monkeypatch):

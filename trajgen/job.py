@@ -199,6 +199,8 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         timings["retime"] = timings.get("retime", 0.0) + time.perf_counter() - t2
 
         t3 = time.perf_counter()
+        if round_:
+            clear_program_files(out, keep_metrics=True, keep_extras=True)  # the refused program: fewer parts, maybe
         formats = req.formats or setup.cell.output.formats
         if "csv" not in formats:
             formats = ["csv", *formats]
