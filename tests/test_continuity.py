@@ -66,6 +66,25 @@ def test_a_continuous_swing_near_the_wrist_singularity_is_no_discontinuity(setup
     assert f.where == "joint_4" and f.value == pytest.approx(step)
 
 
+@pytest.mark.parametrize("tilt_deg", [1.0, 3.0, 5.0])
+def test_a_swing_to_a_relaxed_waypoint_is_no_discontinuity(setup, tilt_deg):
+    """The same swing, but the second configuration meets its waypoint only up to a relaxed tilt
+    (the integrator's on-line relaxation leaves the tilt free within tilt_tol_deg). Near the
+    singularity a continuation that met the waypoint's whole pose would end tens of degrees of
+    joints 4 and 6 away from q_b even at 1° of tilt; between the poses q_a and q_b meet, it ends at
+    q_b."""
+    integ = setup.integrator
+    q_a, q_b = _near_singular_pair(setup)
+    tilted = pin.SE3(pin.exp3(np.array([math.radians(tilt_deg), 0.0, 0.0])), np.zeros(3))
+    integ.path = [_on_path(setup, q_a), _on_path(setup, q_b) * tilted]
+    ev = integ.task.evaluate(q_b, integ.path[1])
+    assert ev.orientation_error == pytest.approx(math.radians(tilt_deg), rel=1e-6)  # q_b is off by the tilt
+    integ.turn_allowance = path_turn_allowance(integ.path)
+    allowed = integ.settings.max_joint_step + float(integ.turn_allowance[1])
+    assert float(np.abs(q_b - q_a)[: setup.robot.n].max()) > 2.0 * allowed
+    assert integ.continuous(q_a, q_b, 1, allowed)
+
+
 def test_a_wrist_flip_is_a_discontinuity(setup):
     """The flip (θ4 + π, −θ5, θ6 + π) holds the same pose: no sampling of the path between shrinks
     that step."""

@@ -783,8 +783,10 @@ class NullSpaceIntegrator:
         ends the continuation on the old posture, a jump does not shrink with the halves: both
         stay discontinuities. Only where the path's frame itself turns by no more than the
         allowance: a sharper turn (a corner of the feed direction) is the path's, and stays a
-        discontinuity whatever the arm does. The continuation meets the whole pose: at a waypoint
-        whose tilt was relaxed it may end off the integrator's configuration by the tilt's share.
+        discontinuity whatever the arm does. The continuation runs between the contact poses that
+        q_a and q_b meet, not the path's own: their task errors ε_a, ε_b (within the tolerance, or a
+        relaxed tilt's few degrees) are interpolated with the pose, the target P(t)·exp6(ε(t)), so a
+        relaxed waypoint's configuration is where the continuation ends, not a tilt away from it.
         """
         if self.path is None or not 0 < i < len(self.path):
             return False
@@ -794,10 +796,15 @@ class NullSpaceIntegrator:
         if float(np.linalg.norm(twist[3:])) > allowed:
             return False  # the path's own frame turns further than the joints may: a corner of the path
 
+        # the contact poses the two configurations meet: the path's, up to their task errors (a
+        # relaxed tilt, the tolerance); a target P·exp6(ε) is met where e = log6(F⁻¹T) = ε
+        e_a, e_b = task.error(q_a, A), task.error(q_b, B)
+
         def follow(q: np.ndarray, ta: float, tb: float, depth: int) -> np.ndarray | None:
             g = q.copy()
             g[n:] = q_a[n:] + tb * (q_b[n:] - q_a[n:])
-            g, ok, _ = solve_ik(task, g, A * pin.exp6(tb * twist), CONTINUITY_ITERATIONS, CONTINUITY_IK)
+            target = A * pin.exp6(tb * twist) * pin.exp6((1.0 - tb) * e_a + tb * e_b)
+            g, ok, _ = solve_ik(task, g, target, CONTINUITY_ITERATIONS, CONTINUITY_IK)
             if ok and float(np.abs(g[:n] - q[:n]).max()) <= allowed:
                 return g
             if depth == 0:
