@@ -787,6 +787,8 @@ class NullSpaceIntegrator:
         q_a and q_b meet, not the path's own: their task errors ε_a, ε_b (within the tolerance, or a
         relaxed tilt's few degrees) are interpolated with the pose, the target P(t)·exp6(ε(t)), so a
         relaxed waypoint's configuration is where the continuation ends, not a tilt away from it.
+        A configuration farther from its waypoint than the tolerances (and the relaxed tilt) allow
+        says nothing about the path's motion: the step is then no continuous one.
         """
         if self.path is None or not 0 < i < len(self.path):
             return False
@@ -799,6 +801,12 @@ class NullSpaceIntegrator:
         # the contact poses the two configurations meet: the path's, up to their task errors (a
         # relaxed tilt, the tolerance); a target P·exp6(ε) is met where e = log6(F⁻¹T) = ε
         e_a, e_b = task.error(q_a, A), task.error(q_b, B)
+        st = self.settings
+        for e in (e_a, e_b):  # only a configuration that meets its waypoint says what the path demands
+            if np.linalg.norm(e[:3]) > st.tol_position + 1e-9 or np.linalg.norm(e[3:]) > (
+                st.tol_orientation + st.relax_tolerance + 1e-9
+            ):
+                return False
 
         def follow(q: np.ndarray, ta: float, tb: float, depth: int) -> np.ndarray | None:
             g = q.copy()
