@@ -85,6 +85,19 @@ def test_a_swing_to_a_relaxed_waypoint_is_no_discontinuity(setup, tilt_deg):
     assert integ.continuous(q_a, q_b, 1, allowed)
 
 
+def test_a_swing_to_a_configuration_off_its_waypoint_is_a_discontinuity(setup):
+    """Tilted beyond what the relaxation allows, q_b does not meet its waypoint: between the poses
+    the two configurations meet any motion would look continuous, so the step stays one."""
+    integ = setup.integrator
+    q_a, q_b = _near_singular_pair(setup)
+    tilt = integ.settings.tol_orientation + integ.settings.relax_tolerance + math.radians(2.0)
+    tilted = pin.SE3(pin.exp3(np.array([tilt, 0.0, 0.0])), np.zeros(3))
+    integ.path = [_on_path(setup, q_a), _on_path(setup, q_b) * tilted]
+    integ.turn_allowance = path_turn_allowance(integ.path)
+    allowed = integ.settings.max_joint_step + float(integ.turn_allowance[1])
+    assert not integ.continuous(q_a, q_b, 1, allowed)
+
+
 def test_a_wrist_flip_is_a_discontinuity(setup):
     """The flip (θ4 + π, −θ5, θ6 + π) holds the same pose: no sampling of the path between shrinks
     that step."""
