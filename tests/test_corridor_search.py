@@ -76,6 +76,17 @@ def test_ik_meets_the_contact_task(demo_head):
     ev = s.task.evaluate(q, s.poses[0])
     assert ev.position_error <= st.ik_position_tol and ev.orientation_error <= st.ik_orientation_tol
     np.testing.assert_array_equal(q[s.robot.n :], q0[s.robot.n :])  # the virtual joints were held
+    # with the evaluation at the solution (what the task-Jacobian manipulability reads) or without
+    # it: the same iterates, and the evaluation is the task's own there
+    from trajgen.ik import dls
+
+    q1, ok1, it1, ev1 = dls(s.task, q0, s.poses[0], st.ik_iterations, st, evaluation=True)
+    q2, ok2, it2, ev2 = dls(s.task, q0, s.poses[0], st.ik_iterations, st, evaluation=False)
+    assert ok1 and ok2 and it1 == it2 == it and ev2 is None
+    np.testing.assert_array_equal(q1, q)
+    np.testing.assert_array_equal(q2, q)
+    np.testing.assert_allclose(ev1.jacobian, ev.jacobian, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ev1.error, ev.error, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("level", ["fine", "coarse"])

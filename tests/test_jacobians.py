@@ -121,6 +121,13 @@ def test_augmented_jacobian_matches_finite_differences(pa10, mode, name):
         np.testing.assert_array_equal(ev_held.error, ev.error)
         np.testing.assert_array_equal(ev_held.jacobian, ev.jacobian)
         np.testing.assert_array_equal(ev_held.T.homogeneous, ev.T.homogeneous)
+        # the robot's columns as a solve asks for them: the error first, the Jacobian after it
+        e_r, frames = task.error_robot(qr, held)
+        np.testing.assert_array_equal(e_r, ev.error)
+        Jr, parts = task.jacobian_robot(held, frames)
+        np.testing.assert_allclose(Jr, ev.jacobian[:, : pa10.n], rtol=0, atol=1e-12)
+        # (the virtual columns come from their own product: the same to rounding)
+        np.testing.assert_allclose(task.completed(e_r, Jr, parts).jacobian, ev.jacobian, rtol=0, atol=1e-12)
         # kept for the next solve at the same q_v and P (copies, not the same objects), not for others
         assert task.hold(qv.copy(), pin.SE3(P.rotation.copy(), P.translation.copy())) is held
         P2 = pin.SE3(P.rotation, P.translation + np.array([1e-9, 0.0, 0.0]))

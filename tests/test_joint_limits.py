@@ -72,3 +72,4 @@ def test_evaluate_gives_value_and_gradient_bits_and_the_nearest_joint():
         assert v.value == p and np.array_equal(v.gradient, g)
         assert v.where == obj.names[j] and v.margin == delta[j]
         assert v.criticality == max(0.0, 1.0 - rel[j])
+        assert obj.criticality(q) == v.criticality  # the corridor search's shortcut, the same bits

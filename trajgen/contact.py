@@ -168,15 +168,28 @@ class ContactTask:
         same values as :meth:`evaluate`'s ``error`` and ``jacobian[:, :n]``, bit for bit (the
         columns of the held virtual joints are left out of the products, the zero blocks of F's
         and T's Jacobians with them). The third item completes them (:meth:`completed`)."""
-        JT_v, placement, placement_inv_action, fixed = held
-        moved, J_moved = self.robot.attached_frame_jacobian(qr, placement, placement_inv_action)
-        workpiece = self.robot_holds == "workpiece"
-        F, T = (moved, fixed) if workpiece else (fixed, moved)
+        e, frames = self.error_robot(qr, held)
+        Jr, parts = self.jacobian_robot(held, frames)
+        return e, Jr, parts
+
+    def error_robot(self, qr: np.ndarray, held: HeldTask) -> tuple[np.ndarray, tuple]:
+        """:meth:`evaluate_robot`'s error alone (the same bits) and the frames that
+        :meth:`jacobian_robot` completes it with, if it is called next: a solve that has converged
+        and needs no Jacobian there is spared it."""
+        placement, fixed = held.placement, held.fixed
+        moved = self.robot.flange_pose_deferred(qr) * placement
+        F, T = (moved, fixed) if self.robot_holds == "workpiece" else (fixed, moved)
         M = F.actInv(T)
-        e = pin.log6(M).vector
+        return pin.log6(M).vector, (F, T, M)
+
+    def jacobian_robot(self, held: HeldTask, frames: tuple) -> tuple[np.ndarray, tuple]:
+        """J_r at the configuration of the last :meth:`error_robot` (no kinematics call between),
+        and the parts of :meth:`completed`."""
+        F, T, M = frames
+        J_moved = held.placement_inv_action @ self.robot.flange_jacobian_deferred()
         Jlog = pin.Jlog6(M)
-        Jr = Jlog @ (M.inverse().action @ J_moved) if workpiece else Jlog @ -J_moved
-        return e, Jr, (F, T, Jlog, JT_v)
+        Jr = Jlog @ (M.inverse().action @ J_moved) if self.robot_holds == "workpiece" else Jlog @ -J_moved
+        return Jr, (F, T, Jlog, held.JT_v)
 
     def completed(self, e: np.ndarray, Jr: np.ndarray, parts: tuple) -> TaskEvaluation:
         """The :class:`TaskEvaluation` of an :meth:`evaluate_robot` result, the virtual joints'

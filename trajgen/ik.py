@@ -54,24 +54,27 @@ def solve_ik(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.n
     by 40 % and finds the same samples.
     Returns (q, converged, iterations).
     """
-    q, ok, it, _ = dls(task, q, P, iterations, st)
+    q, ok, it, _ = dls(task, q, P, iterations, st, evaluation=False)
     return q, ok, it
 
 
-def dls(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.ndarray, bool, int, TaskEvaluation | None]:
-    """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved)."""
+def dls(
+    task, q: np.ndarray, P: pin.SE3, iterations: int, st, evaluation: bool = True
+) -> tuple[np.ndarray, bool, int, TaskEvaluation | None]:
+    """:func:`solve_ik`, also returning the task evaluation at the returned q (None if not solved,
+    or not asked for: ``evaluation`` False spares the converged iterate its Jacobian, the same q)."""
     dpotrf, dpotrs = _lapack()
     n = task.n
     q = q.copy()
     held = task.hold(q[n:], P)  # q_v and P do not change in the solve
     history: list[float] = []
     for it in range(iterations + 1):
-        e, Jr, parts = task.evaluate_robot(q[:n], held)  # (the robot's columns only: q_v is held)
+        e, frames = task.error_robot(q[:n], held)  # the error first: a converged iterate needs no more
         e0, e1, e2, e3, e4, e5 = e.tolist()  # (Python floats: cheaper than numpy's for six numbers)
         pe = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         oe = math.sqrt(e3 * e3 + e4 * e4 + e5 * e5)
         if pe <= st.ik_position_tol and oe <= st.ik_orientation_tol:
-            return q, True, it, task.completed(e, Jr, parts)
+            return q, True, it, task.completed(e, *task.jacobian_robot(held, frames)) if evaluation else None
         if it == iterations:
             break
         # stalled: the error has hardly fallen over the last few steps
@@ -79,6 +82,7 @@ def dls(task, q: np.ndarray, P: pin.SE3, iterations: int, st) -> tuple[np.ndarra
         w = st.ik_stall_window
         if len(history) > w and history[-1] > st.ik_stall_ratio * history[-1 - w]:
             return q, False, it, None
+        Jr, _ = task.jacobian_robot(held, frames)  # (the robot's columns only: q_v is held)
         lam2 = 1e-6 + 1e-2 * float(e @ e)
         A = Jr @ Jr.T
         A.flat[::7] += lam2  # + λ²I

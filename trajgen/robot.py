@@ -88,6 +88,17 @@ class Robot:
         oMf = self.data.oMi[self._flange_parent] * self._flange_placement
         return self.base * oMf, J
 
+    def flange_pose_deferred(self, q: np.ndarray) -> pin.SE3:
+        """:meth:`flange_jacobian`'s pose, the same bits, with its Jacobian left for
+        :meth:`flange_jacobian_deferred` (valid until the next kinematics call on this model)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        oMf = self.data.oMi[self._flange_parent] * self._flange_placement
+        return self.base * oMf
+
+    def flange_jacobian_deferred(self) -> np.ndarray:
+        """The flange's body Jacobian at the configuration of the last :meth:`flange_pose_deferred`."""
+        return pin.getFrameJacobian(self.model, self.data, self.flange_frame, pin.LOCAL)
+
     def attached_frame_jacobian(
         self, q: np.ndarray, placement: pin.SE3, placement_inv_action: np.ndarray | None = None
     ) -> tuple[pin.SE3, np.ndarray]:

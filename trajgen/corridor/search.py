@@ -286,10 +286,13 @@ class CorridorSearch:
         self.singularity = mons.get("singularity")
         self.fcl_checks = 0
         self.ik_solves = 0
+        self._lower, self._upper = self.task.robot.lower.tolist(), self.task.robot.upper.tolist()
+        # a sample's task evaluation is read only by the task-Jacobian manipulability (_margins)
+        self._evaluation = self.singularity is not None and not getattr(self.singularity, "wrist_only", False)
 
     def _ik(self, q0: np.ndarray, P: pin.SE3, iterations: int) -> tuple[np.ndarray, bool, TaskEvaluation | None]:
         """:func:`solve_ik`, counted: (q, converged, the task evaluation at a solution or None)."""
-        q, ok, _, ev = _dls(self.task, q0, P, iterations, self.st)
+        q, ok, _, ev = _dls(self.task, q0, P, iterations, self.st, self._evaluation)
         self.ik_solves += 1
         return q, ok, ev
 
@@ -315,16 +318,19 @@ class CorridorSearch:
         worst = None
         bad = False
         rob = self.task.robot
-        lo, hi = rob.lower, rob.upper
-        m = np.minimum(q[:n] - lo, hi - q[:n])
-        j = int(np.argmin(m))
-        if m[j] < 0.0:
+        # the robot joint nearest (or farthest past) its limit, in Python floats (n is small)
+        j, m_j = 0, math.inf
+        for k, (qk, lo, hi) in enumerate(zip(q[:n].tolist(), self._lower, self._upper, strict=True)):
+            d_lo, d_hi = qk - lo, hi - qk
+            mk = d_hi if d_hi < d_lo else d_lo
+            if mk < m_j:
+                j, m_j = k, mk
+        if m_j < 0.0:
             bad = True
             name = rob.joint_names[j]
-            worst = (-float(m[j]) / math.radians(10.0), FailureKind.JOINT_LIMIT, name, float(m[j]), 0.0, Quantity.ANGLE)
+            worst = (-m_j / math.radians(10.0), FailureKind.JOINT_LIMIT, name, m_j, 0.0, Quantity.ANGLE)
         if self.joint_limits is not None:
-            ctx = StepContext(q=q, n=n, robot=rob, need_gradient=False)
-            crit += self.joint_limits.evaluate(ctx).criticality ** 2
+            crit += self.joint_limits.criticality(q) ** 2
         if self.singularity is not None:
             if integ.on_target is not None:
                 integ.on_target(P)
@@ -421,6 +427,7 @@ class CorridorSearch:
         roll = bool(rolls.size)
         wps = choose_layers(poses, st.max_layers, st.layer_turn, st.layer_cap, free_roll=roll)
         cells, steps = virtual_grid(tool.lower, tool.upper, tuple(tool.prismatic), st)
+        self._gaps: dict[tuple[int, int], float] = {}
         grid = self._first_layer(poses[wps[0]], starts, cells)
         # continuation along the layers: (cell, branch) tracks
         tracks = [(c, b) for c in range(len(cells)) for b in range(len(grid[c]))]
@@ -428,8 +435,8 @@ class CorridorSearch:
         last_good = [s.q.copy() for s in samples[0]]
         before: list[np.ndarray | None] = [None] * len(tracks)  # the track's solution one layer earlier
         misses = [0 if s.solved else 1 for s in samples[0]]
-        rob_lo, rob_hi = self.task.robot.lower, self.task.robot.upper
         reach = self._reaches(poses, wps, steps)
+        reach_r = [r[:n].tolist() for r in reach]  # (the robot joints' bounds in Python floats)
         for li in range(1, len(wps)):
             P = poses[wps[li]]
             turned = float(np.linalg.norm(pin.log3(poses[wps[li - 1]].rotation.T @ P.rotation))) > st.roll_turn
@@ -461,15 +468,17 @@ class CorridorSearch:
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
                 if not ok and guess is not last_good[t]:
                     q, ok, ev = self._ik(last_good[t], P, st.ik_track_iterations)
-                if ok and misses[t] == 0 and st.jump_steps and bool(
-                        (np.abs(q[:n] - last_good[t][:n]) > reach[li - 1][:n]).any()):
+                if ok and misses[t] == 0 and st.jump_steps and any(
+                        abs(a - b) > r
+                        for a, b, r in zip(q[:n].tolist(), last_good[t][:n].tolist(), reach_r[li - 1], strict=True)):
                     # the solve jumped: Newton's step crossed into another branch's basin (a fast
                     # turn of the path). Follow the path there in small steps from the track's last
                     # solution instead, so that the track stays on its own branch
                     walked = self._walk(last_good[t], wps[li - 1], wps[li], poses)
                     if walked is not None:
                         q, ev = walked
-                over = float(np.maximum(rob_lo - q[:n], q[:n] - rob_hi).max())
+                lims = zip(q[:n].tolist(), self._lower, self._upper, strict=True)
+                over = max(max(lo - a, a - hi) for a, lo, hi in lims)
                 if ok and over > st.track_limit_overrun:
                     # far outside the joint limits: a warm start only, and given up if it stays so
                     before[t] = last_good[t]
@@ -653,7 +662,7 @@ class CorridorSearch:
                 tries_from_starts += 1
             c = tracks[t][0]
             if live:
-                near = min(live, key=lambda k: (float(np.abs(cells[tracks[k][0]] - cells[c]).sum()), k))
+                near = min(live, key=lambda k: (self._cell_gap(cells, tracks[k][0], c), k))
                 guesses = [row[near].q[:n]]
             else:
                 guesses = seeds
@@ -669,6 +678,14 @@ class CorridorSearch:
                     last_good[t], before[t], misses[t] = q, None, 0
                     live.append(t)
                     break
+
+    def _cell_gap(self, cells: np.ndarray, a: int, b: int) -> float:
+        """|cells[a] − cells[b]|₁ (the re-seed's nearest live track), kept per pair for the search."""
+        key = (a, b)
+        gap = self._gaps.get(key)
+        if gap is None:
+            gap = self._gaps[key] = float(np.abs(cells[a] - cells[b]).sum())
+        return gap
 
     def _layer_margin(self, smp: _Sample) -> dict:
         rob = self.task.robot

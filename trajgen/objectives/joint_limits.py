@@ -84,6 +84,17 @@ class JointLimitObjective:
                 grad[j] = -w * v / eps * sign
         return p, np.array(grad), np.array(delta)
 
+    def criticality(self, q: np.ndarray) -> float:
+        """:meth:`evaluate`'s criticality alone, the same operations (so the same bits): for a
+        caller that ranks configurations by it (the corridor search's samples)."""
+        rel_j = math.inf
+        for qk, lo, hi, eps in zip(q.tolist(), self._lo, self._hi, self._eps, strict=True):
+            d_lo, d_hi = qk - lo, hi - qk
+            rel = (d_hi if d_hi < d_lo else d_lo) / eps
+            if rel < rel_j:
+                rel_j = rel
+        return max(0.0, 1.0 - rel_j)
+
     def evaluate(self, ctx: StepContext) -> ObjectiveValue:
         """p, ∂p/∂q and the criticality of the joint nearest its limit (relative to ε) at ``ctx.q``.
 
