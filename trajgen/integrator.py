@@ -821,7 +821,7 @@ class NullSpaceIntegrator:
             return None if mid is None else follow(mid, 0.5 * (ta + tb), tb, depth - 1)
 
         end = follow(q_a, 0.0, 1.0, CONTINUITY_DEPTH)
-        return end is not None and float(np.abs(end[:n] - q_b[:n]).max()) <= self.settings.max_joint_step
+        return end is not None and float(np.abs(end[:n] - q_b[:n]).max()) <= st.max_joint_step
 
     def _prismatic(self, name: str) -> bool:
         tool = self.task.tool

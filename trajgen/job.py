@@ -177,6 +177,13 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
 
     between = between_knots(setup, result.q)
     refine: list[tuple[float, float]] = []  # stretches (s, m) where the spline gets shape-keeping knots
+    formats = req.formats or setup.cell.output.formats
+    if "csv" not in formats:
+        formats = ["csv", *formats]
+    options = {
+        "rapid_max_lines": setup.cell.output.rapid_max_lines,
+        "krl_max_lines": setup.cell.output.krl_max_lines,
+    }
     for round_ in range(REFINE_ROUNDS + 1):
         t2 = time.perf_counter()
         try:
@@ -201,13 +208,6 @@ def _run_job(req: JobRequest, out: Path) -> JobResult:
         t3 = time.perf_counter()
         if round_:
             clear_program_files(out, keep_metrics=True, keep_extras=True)  # the refused program: fewer parts, maybe
-        formats = req.formats or setup.cell.output.formats
-        if "csv" not in formats:
-            formats = ["csv", *formats]
-        options = {
-            "rapid_max_lines": setup.cell.output.rapid_max_lines,
-            "krl_max_lines": setup.cell.output.krl_max_lines,
-        }
         written = write_programs(traj, out, formats, "program", options)
         if req.report_html:
             from .report.playback import write_playback  # pinocchio, trimesh: only with a report
@@ -371,14 +371,14 @@ def ringing_stretches(check: VerifyResult, s_mm: np.ndarray, reach: int) -> list
     the job fails as before. Each finding in the interval of waypoints j, j + 1 asks for the
     intervals from j − ``reach`` to j + 1 + ``reach``.
     """
-    wt, st = check.waypoint_times, check.sample_times
-    if wt is None or st is None or len(wt) < 2 or not check.violations:
+    wt, rows_t = check.waypoint_times, check.sample_times  # waypoint and program-row times (s)
+    if wt is None or rows_t is None or len(wt) < 2 or not check.violations:
         return None
     found: dict[int, tuple[float, float, int]] = {}
     for v in check.violations:
         if v.kind not in ("clearance", "collision") or v.sample is None or v.file != "program.csv":
             return None
-        t = float(st[v.sample])
+        t = float(rows_t[v.sample])
         if not wt[0] < t < wt[-1]:
             return None
         j = int(np.clip(np.searchsorted(wt, t, side="right") - 1, 0, len(wt) - 2))

@@ -83,10 +83,8 @@ class Robot:
         Runs forward kinematics and the joint Jacobians: ``data.oMi`` and
         :meth:`point_jacobian` are valid afterwards (base frame).
         """
-        pin.computeJointJacobians(self.model, self.data, q)
-        J = pin.getFrameJacobian(self.model, self.data, self.flange_frame, pin.LOCAL)
-        oMf = self.data.oMi[self._flange_parent] * self._flange_placement
-        return self.base * oMf, J
+        pose = self.flange_pose_deferred(q)
+        return pose, self.flange_jacobian_deferred()
 
     def flange_pose_deferred(self, q: np.ndarray) -> pin.SE3:
         """:meth:`flange_jacobian`'s pose, the same bits, with its Jacobian left for

@@ -459,10 +459,9 @@ class CorridorSearch:
                     ratio = min(2.0, float(s_mm[wps[li]] - s_mm[wps[li - 1]]) / ds0)
                     guess = last_good[t] + ratio * (last_good[t] - before[t])
                     guess[n:] = last_good[t][n:]
-                if subs:
-                    guess = last_good[t]  # (the secant predicts the layer, not the first step)
-                if subs:  # (on from the last one reached where a step fails)
-                    guess = self._through(guess, [poses[w] for w in subs])[0]
+                if subs:  # from the last solution (the secant predicts the layer, not the first step), on
+                    # from the last waypoint reached where a step fails
+                    guess = self._through(last_good[t], [poses[w] for w in subs])[0]
                 if roll and turned:
                     guess = self._absorb(guess, P, rolls)
                 q, ok, ev = self._ik(guess, P, st.ik_track_iterations)
