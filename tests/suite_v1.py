@@ -1,10 +1,12 @@
-"""Cases of the robustness suite's first design (issue 26 replaced the generator), kept as files.
+"""Cases of the robustness suite kept as files: its first design (issue 26 replaced the generator)
+and cases of the second design that a test was written against.
 
 Each folder of ``tests/data/suite_v1`` holds a cell, its path and its last exactly as the first
-generator drew them; the tests that were written against those cases (a corridor-search premise
-each) load them from here. The robot files are named through two placeholders, resolved on the
-machine that runs the test: ``@ROBOTS@`` (the bundled ``cells/robots``) and ``@SHARE@`` (the
-example-robot-data package's ``share`` folder).
+generator drew them; each of ``tests/data/suite_v2`` one the second generator drew (the test that
+loads it names the seed and the case), the path cut to the stretch the test needs. The tests
+written against those cases (a corridor-search premise each) load them from here. The robot files
+are named through two placeholders, resolved on the machine that runs the test: ``@ROBOTS@`` (the
+bundled ``cells/robots``) and ``@SHARE@`` (the example-robot-data package's ``share`` folder).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ def _share() -> Path | None:
 
 def suite_v1_case(name: str, tmp: Path) -> tuple[Path, Path]:
     """(cell, path) of case ``name`` copied into ``tmp`` with its robot files resolved here."""
-    src = CASES / name
+    src = CASES / name if (CASES / name).is_dir() else CASES.parent / "suite_v2" / name
     dst = Path(tmp) / name
     shutil.copytree(src, dst)
     text = (src / "cell.yaml").read_text(encoding="utf-8")

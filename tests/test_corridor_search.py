@@ -403,12 +403,33 @@ def test_a_beam_that_dies_goes_back_and_passes_wider(tmp_path):
     cell, path = suite_v1_case("pa10_roughing_reach", tmp_path)
     s = build_setup(JobRequest(cell, path, tmp_path / "out"))
     starts = [s.robot.home, *s.robot_seeds]
-    narrow = search_beam(s.integrator, s.poses, s.s_mm, starts, BeamSettings(widths=(6,)))
+    fine = (math.radians(6.0),)  # one spread (the families' pass would carry this case narrow)
+    narrow = search_beam(s.integrator, s.poses, s.s_mm, starts, BeamSettings(widths=(6,), spreads=fine))
     if narrow.found:  # the premise depends on the last bits of this CPU's floats
         pytest.skip("the narrow beam alone reaches the end on this machine")
-    c = search_beam(s.integrator, s.poses, s.s_mm, starts)
+    c = search_beam(s.integrator, s.poses, s.s_mm, starts, BeamSettings(spreads=fine))
     assert c.found
     died = narrow.stats["reached"] + 1
     assert c.stats["widened"] and all(w > 6 for _, w in c.stats["widened"])
     assert any(abs(at - died) <= 2 for at, _ in c.stats["widened"])
+    assert interpolated(s.integrator, s.poses, s.s_mm, c).converged
+
+
+def test_the_beam_keeps_a_posture_family_that_is_dearer_now(tmp_path):
+    """Seed 27's case 15 (a PA-10 holding a rotary brush over a boot's upper, waypoints 0–90): the
+    only motion past waypoint 54 keeps the wrist a half turn from the family that is cheapest from
+    the start, whose many members fill a beam spread only 6° apart until it dies there against W2's
+    limit. With one configuration of every family selected first the beam carries that family
+    through, and its motion meets every waypoint's checks."""
+    from trajgen.solve.corridor.beam import BeamSettings, search_beam
+    from trajgen.solve.plan import interpolated
+
+    cell, path = suite_v1_case("pa10_brush_upper_wrist", tmp_path)
+    s = build_setup(JobRequest(cell, path, tmp_path / "out"))
+    starts = [s.robot.home, *s.robot_seeds]
+    one_spread = search_beam(s.integrator, s.poses, s.s_mm, starts, BeamSettings(spreads=(math.radians(6.0),)))
+    if one_spread.found:  # the premise depends on the last bits of this CPU's floats
+        pytest.skip("the beam spread 6° apart reaches the end on this machine")
+    c = search_beam(s.integrator, s.poses, s.s_mm, starts)
+    assert c.found
     assert interpolated(s.integrator, s.poses, s.s_mm, c).converged

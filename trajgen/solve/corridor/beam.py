@@ -19,8 +19,13 @@ self-motion. A child passes when it meets the waypoint, lies within the joint li
 has ``manipulability_min`` and ``clearance_min`` (the job's own monitors) and steps no robot joint further
 from its parent than the discontinuity check allows, or makes a step the check's continuation shows is
 the path's own motion (:meth:`trajgen.solve.integrator.NullSpaceIntegrator.continuous`). The beam is
-ranked by joint travel plus the squared criticalities of the margins, and spread out (configurations
-closer than ``spread`` in every joint to one kept are taken last).
+ranked by joint travel plus the squared criticalities of the margins, and spread out over the postures
+(:meth:`BeamSearch._select`): first the cheapest configuration of every posture family (configurations
+at least ``spreads[0]`` apart in some joint), then those at least ``spreads[1]`` apart, then the rest. The
+cost is summed along the path, so that without the first pass one family whose members are cheap and
+many fills the beam and a family that is dearer now but the only one through a later stretch is dropped
+(case 15 of the robustness suite at seed 27: a PA-10 brushing a boot's upper, whose only motion past
+waypoint 54 keeps its wrist a half turn from the one the cheaper family takes).
 
 Where the beam dies, it goes back (``retreat`` waypoints) and runs that stretch wider, selecting again from
 the candidates kept at the waypoint it went back to, then narrows once past (:meth:`BeamSearch.run`): the
@@ -61,7 +66,8 @@ class BeamSettings:
     virtual_step: float = math.radians(2.0)  # a child's step of an angular virtual joint
     virtual_step_length: float = 2e-3  # … of a prismatic one (m)
     self_motion: float = math.radians(3.0)  # a redundant arm's self-motion step (the largest joint's)
-    spread: float = math.radians(6.0)  # kept first: configurations this far from every one kept
+    spreads: tuple[float, ...] = (math.radians(30.0), math.radians(6.0))  # kept first: configurations
+    # this far (the largest joint difference) from every one kept, pass by pass: a family, a spread
     duplicate: float = math.radians(0.5)  # closer than this in every joint: the same configuration
     limit_inset: float = math.radians(0.05)  # a configuration this far inside every limit at least
     ik_iterations: int = 12  # a child's solve from its parent
@@ -220,8 +226,9 @@ class BeamSearch:
 
     # -- the beam ------------------------------------------------------------------------
     def _select(self, cands: list[_Node], width: int, i: int, why: _Refusals) -> list[_Node]:
-        """The cheapest ``width`` candidates that pass the dear checks, spread out: in cost order (first
-        those at least ``spread`` from every one kept), duplicates merged into the cheapest, each checked
+        """The cheapest ``width`` candidates that pass the dear checks, spread out: in cost order, pass by
+        pass those at least ``spreads[k]`` from every one kept (the first pass: one of each posture
+        family; the last: all that remain), duplicates merged into the cheapest, each checked
         for clearance and, where it steps further than the allowance, by the discontinuity check's
         continuation (:meth:`NullSpaceIntegrator.continuous`) — only as many as the beam takes."""
         cands.sort(key=lambda c: c.cost)
@@ -230,7 +237,7 @@ class BeamSearch:
         tried = np.zeros(len(cands), dtype=bool)
         allowed = self._allowed(i) if i else 0.0
         tol = self.integ.settings.tol_orientation
-        for spread in (True, False):
+        for spread in (*self.st.spreads, 0.0):
             for k, c in enumerate(cands):
                 if len(kept) >= width:
                     return kept
@@ -241,7 +248,7 @@ class BeamSearch:
                     if d < self.st.duplicate:
                         tried[k] = True
                         continue
-                    if spread and d < self.st.spread:
+                    if d < spread:
                         continue
                 tried[k] = True
                 if c.parent >= 0 and c.jump > allowed + tol and not self.integ.continuous(c.start, c.q, i, allowed):
