@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import toppra
 
@@ -37,3 +39,21 @@ def test_position_limits_hold_between_waypoints():
     assert toppra.SplineInterpolator(s_k, q_k)(fine)[:, 0].max() <= 1.0
     t = retime_process(s, q, np.array([1.0, 1.0]), np.array([5.0, 5.0]), 0.05, 250, lower=lower, upper=upper)
     assert np.all(t.q <= upper) and np.all(t.q >= lower)
+
+
+def test_a_refined_stretch_keeps_the_sampled_limits():
+    """The retiming inputs of a real job (seed 26's case 59: an IRB 1600 rolling a toe raster, 339
+    waypoints, 73 knots between them) whose program verify refused for a clearance lost between
+    waypoints 319 and 326, so the job asked for shape-keeping knots there. The denser knots bend
+    the spline faster than the uniform TOPP-RA grid resolved: every attempt's samples then broke
+    joint 5's acceleration limit and the job failed on a path that had converged. With the refined
+    knots on the grid the retiming passes, and every sample keeps every limit."""
+    d = np.load(Path(__file__).parent / "data" / "retime" / "irb1600_roller_toe_refined.npz")
+    timing = retime_process(
+        d["s_wp"], d["q_wp"], d["vmax"], d["amax"], float(d["feed"][0]), float(d["rate_hz"]),
+        lower=d["lower"], upper=d["upper"], between=(d["between_s"], d["between_q"]),
+        refine=[tuple(r) for r in d["refine"]],
+    )
+    assert np.all(np.abs(timing.qdd) <= d["amax"] * (1 + 1e-3) + 1e-6)
+    assert np.all(np.abs(timing.qd) <= d["vmax"] * (1 + 1e-4) + 1e-6)
+    assert np.all(timing.q >= d["lower"] - 1e-9) and np.all(timing.q <= d["upper"] + 1e-9)

@@ -219,12 +219,21 @@ def retime_process(
         X_k = np.vstack([X_k, np.column_stack([qb, sb])])[order]
         j = np.searchsorted(s_k, sb)
         dense = np.concatenate([sb, 0.5 * (s_k[j - 1] + sb), 0.5 * (sb + s_k[np.minimum(j + 1, len(s_k) - 1)])])
+    n_k = len(s_k)
     s_k, X_k = _refined_knots(s_k, X_k, list(refine or []))
+    if len(s_k) > n_k:  # the refined stretches: their knots and midpoints on the grid, as the between knots'
+        # (TOPP-RA holds the limits at the grid points; between them the joints' acceleration follows the
+        # spline's curvature, which the denser knots change faster than the uniform grid resolves)
+        fresh = np.setdiff1d(s_k, np.concatenate([s_wp, dense]))
+        j = np.searchsorted(s_k, fresh)
+        dense = np.concatenate([dense, fresh, 0.5 * (s_k[j - 1] + fresh),
+                                0.5 * (fresh + s_k[np.minimum(j + 1, len(s_k) - 1)])])
     if lower is not None and upper is not None:
         s_k, X_k = _knots_inside_limits(s_k, X_k, np.asarray(lower, float), np.asarray(upper, float))
     path = toppra.SplineInterpolator(s_k, X_k)
     a_feed = 50.0  # m/s² on the contact point: not binding, the joints limit it
     last_violation = ""
+    last_ratio = 0.0  # the sampled value over its limit, in the last attempt that broke one
     grid_n = max(grid_factor * len(s_wp), 200)
     for attempt in range(1, max_attempts + 1):
         scale = 0.97 ** (attempt - 1)
@@ -254,7 +263,7 @@ def retime_process(
         )
         traj = inst.compute_trajectory(0.0, 0.0)
         if traj is None:
-            last_violation = "TOPP-RA found no feasible parameterisation (controllable set empty)"
+            last_violation, last_ratio = "TOPP-RA found no feasible parameterisation (controllable set empty)", 0.0
             grid_n *= 2
             continue
         duration = float(traj.duration)
@@ -276,9 +285,15 @@ def retime_process(
         bad_v = np.abs(qd) > vmax + tol_v
         bad_a = np.abs(qdd) > amax + tol_a
         if bad_v.any() or bad_a.any():
-            which = "velocity" if bad_v.any() else "acceleration"
+            which, x, lim, unit = ("velocity", qd, vmax, "s") if bad_v.any() else ("acceleration", qdd, amax, "s²")
             row, j = np.argwhere(bad_v if bad_v.any() else bad_a)[0]
-            last_violation = f"sampled {which} of joint {j} exceeds its limit at t = {t[row]:.3f} s"
+            ratio = float(np.abs(x[row, j]) / lim[j])
+            last_violation = (
+                f"sampled {which} of the {_ordinal(j + 1)} joint exceeds its limit at t = {t[row]:.3f} s: "
+                f"{math.degrees(abs(x[row, j])):.4g} deg/{unit} against {math.degrees(lim[j]):.4g} "
+                f"(× {ratio:.4f})"
+            )
+            last_ratio = ratio
             grid_n = int(grid_n * 1.5)
             continue
         (X,) = _sample(traj, te, (0,))  # the positions only for an attempt that passes (a pure function of t)
@@ -299,5 +314,10 @@ def retime_process(
         return ProcessTiming(t, q, qd, qdd, s, sd, wp_t, duration, share, attempt, scale)
     raise NotConvergedError(
         f"retiming failed after {max_attempts} attempts: {last_violation}",
-        [Failure(FailureKind.TIMING, 0, 0.0, 0.0, 0.0, Quantity.NUMBER, last_violation)],
+        [Failure(FailureKind.TIMING, 0, 0.0, last_ratio, 1.0 if last_ratio else 0.0, Quantity.NUMBER, last_violation)],
     )
+
+
+def _ordinal(k: int) -> str:
+    """1st, 2nd, 3rd, 4th … (a joint's place in the chain, whatever its name)."""
+    return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
