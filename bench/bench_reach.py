@@ -31,6 +31,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from bundled_jobs import BUNDLED  # noqa: E402
 
 from trajgen.diagnosis import precheck  # noqa: E402
 from trajgen.fileio import atomic_write_text  # noqa: E402
@@ -39,14 +42,6 @@ from trajgen.job import JobRequest, run_job  # noqa: E402
 
 CELLS, REF = ROOT / "cells", ROOT / "cad_samples" / "reference_last"
 REPEATS = 3
-BUNDLED = [
-    ("pa10_roughing.yaml", "roughing.csv", None),
-    ("abb_roughing.yaml", "roughing.csv", None),
-    ("abb_finishing.yaml", "polishing.csv", None),
-    ("abb_finishing.yaml", "cream.csv", "brush"),
-    ("abb_finishing.yaml", "spray.csv", "spray"),
-    ("pa10_brush_on_flange.yaml", "polishing.csv", None),
-]
 
 
 def _far_cell(folder: Path) -> Path:
@@ -101,15 +96,16 @@ def main() -> None:
             "direction": rep["causes"][0]["figures"]["direction"],
         }
         within = {}
-        for cname, pname, tool in BUNDLED:
-            setup = build_setup(JobRequest(CELLS / cname, REF / pname, tmp / "x", tool=tool))
+        for cname, pname, tool in BUNDLED.values():
+            setup = build_setup(JobRequest(CELLS / cname, ROOT / "cad_samples" / pname, tmp / "x", tool=tool))
             ts = []
             for _ in range(REPEATS):
                 t0 = time.perf_counter()
-                pre = precheck(setup, pname)
+                pre = precheck(setup, ROOT / "cad_samples" / pname)
                 ts.append(time.perf_counter() - t0)
             assert pre.reach.ok, (cname, pname)
-            within[f"{Path(cname).stem}/{pname}{'/' + tool if tool else ''}"] = round(statistics.median(ts), 3)
+            key = f"{Path(cname).stem}/{Path(pname).name}{'/' + tool if tool else ''}"
+            within[key] = round(statistics.median(ts), 3)
         out["within_reach_precheck_s"] = within
         sys.path.insert(0, str(ROOT / "bench"))
         import robustness_cases as rc

@@ -23,16 +23,22 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CELLS, SAMPLES = ROOT / "cells", ROOT / "cad_samples"
-REF = SAMPLES / "reference_last"
+
+#: The bundled jobs, the one list of them (the reach bench and the diagnosis tests read it too):
+#: name → (cell file under cells/, path file under cad_samples/, tool or None for the cell's own).
+BUNDLED: dict[str, tuple[str, str, str | None]] = {
+    "pa10_roughing": ("pa10_roughing.yaml", "reference_last/roughing.csv", None),
+    "abb_roughing": ("abb_roughing.yaml", "reference_last/roughing.csv", None),
+    "abb_polishing": ("abb_finishing.yaml", "reference_last/polishing.csv", None),
+    "abb_cream": ("abb_finishing.yaml", "reference_last/cream.csv", "brush"),
+    "abb_spray": ("abb_finishing.yaml", "reference_last/spray.csv", "spray"),
+    "pa10_brush_on_flange": ("pa10_brush_on_flange.yaml", "reference_last/polishing.csv", None),
+}
 
 #: name → trajgen run arguments (cell, path, options)
 JOBS: dict[str, list[str]] = {
-    "pa10_roughing": [str(CELLS / "pa10_roughing.yaml"), str(REF / "roughing.csv")],
-    "abb_roughing": [str(CELLS / "abb_roughing.yaml"), str(REF / "roughing.csv")],
-    "abb_polishing": [str(CELLS / "abb_finishing.yaml"), str(REF / "polishing.csv")],
-    "abb_cream": [str(CELLS / "abb_finishing.yaml"), str(REF / "cream.csv"), "--tool", "brush"],
-    "abb_spray": [str(CELLS / "abb_finishing.yaml"), str(REF / "spray.csv"), "--tool", "spray"],
-    "pa10_brush_on_flange": [str(CELLS / "pa10_brush_on_flange.yaml"), str(REF / "polishing.csv")],
+    name: [str(CELLS / cell), str(SAMPLES / path), *(["--tool", tool] if tool else [])]
+    for name, (cell, path, tool) in BUNDLED.items()
 }
 
 #: report.json / CSV keys → absolute tolerance (units as written: mm, deg, s)

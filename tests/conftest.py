@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,16 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 CELLS = ROOT / "cells"
 SAMPLES = ROOT / "cad_samples"
+
+
+def bundled_jobs() -> dict[str, tuple[str, str, str | None]]:
+    """The bundled jobs (``scripts/bundled_jobs.py``'s one list): name → (cell under cells/, path
+    under cad_samples/, tool or None)."""
+    spec = importlib.util.spec_from_file_location("bundled_jobs", ROOT / "scripts" / "bundled_jobs.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.BUNDLED
 
 
 @pytest.fixture(scope="session")

@@ -22,7 +22,7 @@ from trajgen.inputs.pathfile import read_path
 from trajgen.job import JobRequest, run_job
 
 from . import failing_jobs as fj
-from .conftest import CELLS, SAMPLES
+from .conftest import CELLS, SAMPLES, bundled_jobs
 
 COS_10 = math.cos(math.radians(10.0))
 
@@ -209,22 +209,12 @@ def test_the_demo_cell_with_its_base_a_metre_away_fails_at_once(tmp_path, roughi
     assert "mm" in rep["warnings"][0]["message"] and rep["warnings"][0]["deficit_mm"] > 300.0
 
 
-BUNDLED = [
-    ("pa10_roughing.yaml", "roughing.csv", None),
-    ("abb_roughing.yaml", "roughing.csv", None),
-    ("abb_finishing.yaml", "polishing.csv", None),
-    ("abb_finishing.yaml", "cream.csv", "brush"),
-    ("abb_finishing.yaml", "spray.csv", "spray"),
-    ("pa10_brush_on_flange.yaml", "polishing.csv", None),
-]
-
-
-@pytest.mark.parametrize("cell,path,tool", BUNDLED)
+@pytest.mark.parametrize("cell,path,tool", bundled_jobs().values(), ids=list(bundled_jobs()))
 def test_the_reach_check_passes_every_bundled_job(tmp_path, cell, path, tool):
     """Every bundled job converges: the reach check must find every sampled waypoint reachable,
     and the bundled paths raise no start-up warning."""
-    setup = build_setup(JobRequest(CELLS / cell, SAMPLES / "reference_last" / path, tmp_path, tool=tool))
-    pre = precheck(setup, path)
+    setup = build_setup(JobRequest(CELLS / cell, SAMPLES / path, tmp_path, tool=tool))
+    pre = precheck(setup, SAMPLES / path)
     assert pre.reach.ok and not pre.blocked
     assert all(p.deficit == 0.0 for p in pre.reach.points)
     assert pre.warnings == []
