@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from trajgen.inputs.build import build_setup
-from trajgen.job import KNOT_STEP, JobRequest, between_knots
+from trajgen.job import JobRequest
+from trajgen.job.knots import KNOT_STEP, between_knots
 from trajgen.retime.toppra_stretch import retime_process
 from trajgen.solve.plan import plan
 

@@ -1,6 +1,6 @@
 """Shape-keeping knots where the retiming's C² spline rings (retime._refined_knots), and the job's
 refinement rounds when its own check of the written program finds the clearance lost between
-waypoints (job.ringing_stretches)."""
+waypoints (trajgen.job.knots.ringing_stretches)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import trajgen.job as job
-from trajgen.job import JobRequest, ringing_stretches, run_job
+from trajgen.job import JobRequest, run_job
+from trajgen.job.knots import ringing_stretches
 from trajgen.retime.toppra_stretch import REFINE_PIECES, _refined_knots, retime_process
 from trajgen.verify import verify_job
 from trajgen.verify.result import VerifyResult, VerifyViolation

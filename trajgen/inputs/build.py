@@ -301,7 +301,7 @@ def check_derived_sizes(
     jerk = robot.jerk if robot.jerk is not None else 10.0 * robot.acceleration
     span = np.minimum(robot.upper - robot.lower, 4 * math.pi)
     leg = float(np.max(span / robot.velocity + robot.velocity / robot.acceleration + robot.acceleration / jerk))
-    legs = 2 * (3 + MAX_VIAS)  # approach and retract: three legs each, plus planned via points (job._assemble)
+    legs = 2 * (3 + MAX_VIAS)  # approach and retract: three legs each, plus planned via points (job.assembly)
     if legs * leg * rate > MAX_PROGRAM_SAMPLES:
         raise InputError(
             f"an approach or retract move could take {leg:.3g} s per leg, {legs * leg * rate:.3g} samples at "

@@ -194,7 +194,7 @@ def retime_process(
         them between waypoints, extra knots pull it inside (:func:`_knots_inside_limits`).
     between:
         Extra knots (s (m), q (rad) rows) strictly between waypoints: configurations on the path
-        between two waypoints whose joints move far (``job.between_knots``), so that the spline
+        between two waypoints whose joints move far (``trajgen.job.knots.between_knots``), so that the spline
         follows the contact there instead of cutting across in joint space.
     refine:
         Stretches (s from, s to; m) where the spline must not ring: their knot intervals are
