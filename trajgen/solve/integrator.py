@@ -592,6 +592,7 @@ class NullSpaceIntegrator:
         qv_seeds: list[np.ndarray],
         robot_seeds: list[np.ndarray] | None = None,
         finish_failed: bool = True,
+        finish_at_most: int | None = None,
     ) -> IntegrationResult | None:
         """Integrate along the waypoint poses (workpiece_T_contact, m); several starts, best kept.
 
@@ -602,7 +603,11 @@ class NullSpaceIntegrator:
         to the end (the same result as integrating it in one go), and the one with the fewest
         failing waypoints (then the smallest worst criticality) is kept for the diagnosis.
         ``finish_failed=False``: None instead of that diagnosis (the caller tries something else
-        first; calling again with True gives the same diagnosis).
+        first; calling again with True gives the same diagnosis). ``finish_at_most``: only that
+        many starts are integrated on, those that got farthest first (the first of equals): a
+        diagnosis whose verdict is already known (the global stage's ``infeasible``) needs the
+        metrics of one run along the whole path, not of every start (on case 22 of the robustness
+        suite's seed 27, a Panda whose disc no posture reaches along the loop, 12 s instead of 48).
         """
         t0 = time.perf_counter()
         steps0 = self.steps
@@ -619,6 +624,8 @@ class NullSpaceIntegrator:
             return None
         if chosen is None:
             best = None
+            if finish_at_most is not None:  # the farthest first (a stable sort keeps the order of equals)
+                runs = sorted(runs, key=lambda r: -r.next)[: max(1, finish_at_most)]
             for run in runs:
                 run.advance(stop_at_failure=False)
                 res = run.result()

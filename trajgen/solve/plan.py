@@ -49,6 +49,10 @@ FOLLOW_YIELDS = (1.0, 0.8, 0.6)
 #: Factors on the null-space gain for whole-path retries of the local stage.
 WHOLE_PATH_GAINS = (4.0, 8.0)
 
+#: Local starts integrated along the whole path for the metrics of an ``infeasible`` verdict (the
+#: global stage decided it; the farthest start's run is the diagnosis, not the best of all starts).
+DIAGNOSIS_STARTS = 1
+
 
 @dataclass
 class PlanOutcome:
@@ -93,15 +97,16 @@ def plan(setup, mode: str | None = None, on_stage: Callable[[str], None] | None 
         finally:
             timings[key] = timings.get(key, 0.0) + time.perf_counter() - t
 
-    def starts_run(finish_failed: bool) -> IntegrationResult | None:
+    def starts_run(finish_failed: bool, finish_at_most: int | None = None) -> IntegrationResult | None:
         return integ.run(setup.poses, setup.s_mm, setup.robot.home, setup.qv_seeds, setup.robot_seeds,
-                         finish_failed=finish_failed)
+                         finish_failed=finish_failed, finish_at_most=finish_at_most)
 
-    def local(finish_failed: bool = True) -> IntegrationResult | None:
+    def local(finish_failed: bool = True, finish_at_most: int | None = None) -> IntegrationResult | None:
         """The local stage from its starts; ``finish_failed=False``: None when no start converges
-        (each start stops at its first failing waypoint, which is cheap)."""
+        (each start stops at its first failing waypoint, which is cheap); ``finish_at_most``: the
+        diagnosis from that many starts (the farthest)."""
         with timed("local"):
-            return starts_run(finish_failed)
+            return starts_run(finish_failed, finish_at_most)
 
     def stronger() -> IntegrationResult | None:
         """The local starts again with each of :data:`WHOLE_PATH_GAINS` times the null-space gain
@@ -150,8 +155,8 @@ def plan(setup, mode: str | None = None, on_stage: Callable[[str], None] | None 
         with timed("corridor"):
             c = search_beam(integ, setup.poses, setup.s_mm, starts)
         if not c.found:
-            # the verdict; the local stage's best start along the whole path carries the metrics
-            diagnosis = local(finish_failed=True)
+            # the verdict; the local start that got farthest, along the whole path, carries the metrics
+            diagnosis = local(finish_failed=True, finish_at_most=DIAGNOSIS_STARTS)
             assert diagnosis is not None
             return PlanOutcome(diagnosis, c, "none", "infeasible", timings)
         res = follow(c, FOLLOW_YIELDS[:1])
