@@ -666,7 +666,8 @@ def _draw(index: int, d: Design, model: RobotModel, rng: np.random.Generator, fo
             continue
         q_home, clearance = home
         home_deg = [round(float(v), 4) for v in np.degrees(q_home)]
-        _write_cell(cell_file, cell_dict(model, name, d, xyz, rpy, mount_yaw, home_deg, mesh))
+        last_cell = cell_dict(model, name, d, xyz, rpy, mount_yaw, home_deg, mesh)
+        _write_cell(cell_file, last_cell)
         last = Case(
             index=index, robot=d.robot, last=d.last, size=size, kind=d.kind, region=d.region,
             tool="brush" if d.tool == "flange_brush" else d.tool, tool_type=tool_type, holds=d.holds,
@@ -693,7 +694,8 @@ def _draw(index: int, d: Design, model: RobotModel, rng: np.random.Generator, fo
         target.unlink(missing_ok=True)
         if witness_tries >= WITNESS_TRIES:
             return last
-    if last is not None:
+    if last is not None:  # the folder holds the last placement tried (its provisional home): the case's again
+        _write_cell(cell_file, last_cell)
         return last
     raise NoPlacement(f"case {index} ({d.robot}, {d.kind}, {d.tool}): no reachable placement in "
                       f"{PLACEMENT_TRIES} draws")
