@@ -433,3 +433,21 @@ def test_the_beam_keeps_a_posture_family_that_is_dearer_now(tmp_path):
     c = search_beam(s.integrator, s.poses, s.s_mm, starts)
     assert c.found
     assert interpolated(s.integrator, s.poses, s.s_mm, c).converged
+
+
+def test_free_rolls_are_continuous_and_inside_their_ranges_where_they_can_be():
+    """A free roll (a full turn of range) turned by a whole turn is the same contact: the beam's
+    motion takes each roll continuous along the path where that keeps it in its range, and a roll
+    that winds further than its range keeps the beam's own values, each in range (seed 26's case 19:
+    unwrapped, a roller's phi left [−270°, 90°] by 5° and every waypoint failed its limit)."""
+    from trajgen.solve.corridor.beam import _continuous_rolls
+
+    lo, hi = np.radians([-270.0, -360.0]), np.radians([90.0, 0.0])
+    # column 0 winds from 80° on past 90° (to 100°): no whole turn keeps that inside [−270°, 90°]
+    wind = np.radians([80.0, 85.0, 89.0, -266.0, -260.0])
+    # column 1 steps across ±180° (the beam's values a turn apart): continuous, it fits [−360°, 0°]
+    cross = np.radians([-100.0, -170.0, 175.0, 160.0, 150.0])
+    out = _continuous_rolls(np.column_stack([wind, cross]), lo, hi)
+    assert np.allclose(out[:, 0], wind)
+    assert np.allclose(np.degrees(out[:, 1]), [-100.0, -170.0, -185.0, -200.0, -210.0])
+    assert np.all(out >= lo) and np.all(out <= hi)

@@ -391,6 +391,28 @@ class BeamSearch:
         return Q, len(poses) - 1, _Refusals()
 
 
+def _continuous_rolls(R: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The free rolls of a motion (columns of R, one row per waypoint) continuous along it, inside
+    their ranges where they can be: a roll turned by a whole turn is the same contact, so each
+    waypoint's value is taken a whole turn from the beam's where that makes the steps small, and the
+    whole column is shifted by the whole turn (0 first, then ±1, ±2) that keeps it inside the range.
+    A roll that winds further than its range allows keeps the beam's own values, each inside the
+    range: a turn apart where it wraps, which moves no robot joint (seed 26's case 19: a UR5's
+    roller, phi in [−270°, 90°], wound 5° past −270° unwrapped, and every waypoint failed its limit)."""
+    out = R.copy()
+    turn = 2 * math.pi
+    for j in range(R.shape[1]):
+        u = R[:, j].copy()
+        for k in range(1, len(u)):
+            u[k] -= turn * np.round((u[k] - u[k - 1]) / turn)
+        for m in (0, 1, -1, 2, -2):
+            v = u + m * turn
+            if v.min() >= lower[j] and v.max() <= upper[j]:
+                out[:, j] = v
+                break
+    return out
+
+
 def search_beam(integ, poses: list[pin.SE3], s_mm: np.ndarray, starts: list[np.ndarray],
                 settings: BeamSettings | None = None) -> Corridor:
     """The dense level (see the module docstring): the beam of each width in turn until one reaches the
@@ -402,9 +424,8 @@ def search_beam(integ, poses: list[pin.SE3], s_mm: np.ndarray, starts: list[np.n
     stats = {"level": "dense", "widths": list(search.st.widths), "ik_solves": search.solves,
              "clearance_checks": search.checks, "widened": [list(w) for w in search.widened]}
     if Q is not None:
-        for k in range(1, len(Q)):  # free rolls continuous along the motion (a turn is one configuration)
-            r = search.rolls
-            Q[k, r] -= 2 * math.pi * np.round((Q[k, r] - Q[k - 1, r]) / (2 * math.pi))
+        Q[:, search.rolls] = _continuous_rolls(Q[:, search.rolls], search.lower[search.rolls],
+                                               search.upper[search.rolls])
         stats["seconds"] = round(time.perf_counter() - t0, 3)
         return Corridor(True, list(range(len(poses))), np.asarray(s_mm, dtype=float), Q, [], stats)
     stats["seconds"] = round(time.perf_counter() - t0, 3)
