@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test bench lint venv clean samples
+.PHONY: demo test bench lint venv clean samples mutation
 
 venv: $(STAMP)
 
@@ -27,6 +27,13 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check trajgen tests bench scripts examples
+
+# mutation testing of trajgen verify's checks ([tool.mutmut] in pyproject.toml; docs/verify.md):
+# mutants/ is mutmut's working folder, bench/results/mutation.json the figures and the survivors
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev,mutation]'
+	$(BIN)/mutmut run --max-children $(or $(JOBS),2)
+	$(BIN)/python bench/mutation_report.py
 
 samples: $(STAMP)
 	$(BIN)/python scripts/make_cad_samples.py
