@@ -43,11 +43,12 @@ def _result() -> VerifyResult:
 
 
 class _Scene:
-    """Distance of q to the obstacle = q[0] (m); a collision where q[1] > 0.5 (fcl's BVH report:
-    distance 0 with the flag); nothing within ``within`` → None."""
+    """Distance of q to the obstacle = q[0] (m) in the exact geometry; the fast one (convex hulls,
+    ``exact=False``) 15 mm closer, as a hull is never farther than its mesh; a collision where
+    q[1] > 0.5 (fcl's BVH report: distance 0 with the flag); nothing within ``within`` → None."""
 
     def closest(self, q, within=None, exact=False):
-        d = 0.0 if q[1] > 0.5 else float(q[0])
+        d = 0.0 if q[1] > 0.5 else float(q[0]) - (0.0 if exact is True else 0.015)
         if d > within:
             return None
         z = np.zeros(3)
@@ -85,6 +86,14 @@ def test_a_program_that_keeps_its_clearance_passes():
     assert s.checked == 3 + 50 and s.violations == 0
     assert s.worst == pytest.approx(20.0, abs=1e-6) and s.limit == pytest.approx(5.0)
     assert s.unit == "mm" and "3 waypoints" in s.note and "(k = 1)" in s.note
+    assert "pairs beyond 50 mm count as clear" in s.note
+    assert "0 waypoints" in _check_clearance(_program(_at(20.0))).summary["clearance"].note
+
+
+def test_the_clearance_is_measured_on_the_exact_geometry():
+    """20 mm from the mesh, 5 mm from its convex hull: the program keeps its clearance."""
+    res = _check_clearance(_program(_at(20.0)), qr_wp=_at(20.0, 2))
+    assert res.ok and res.summary["clearance"].worst == pytest.approx(20.0, abs=1e-6)
 
 
 def test_a_sample_below_clearance_min_without_contact_is_refused():
@@ -100,8 +109,12 @@ def test_a_sample_below_clearance_min_without_contact_is_refused():
     assert v.file == "program.csv" and v.sample == 17 and v.line == prog.lines[17]
     assert v.value == pytest.approx(3.0, abs=1e-6) and v.limit == pytest.approx(5.0)
     assert v.unit == "mm" and v.where == "wrist|probe"
+    assert "distance 3.000 mm < clearance_min 5 mm" in v.message and "wrist|probe" in v.message
     s = res.summary["clearance"]
     assert s.violations == 1 and s.worst == pytest.approx(3.0, abs=1e-6)
+    q[30, 0] = 4e-3
+    s = _check_clearance(_program(q)).summary["clearance"]
+    assert s.violations == 2 and s.worst == pytest.approx(3.0, abs=1e-6)
 
 
 def test_a_sample_at_clearance_min_passes():
@@ -190,6 +203,10 @@ def test_a_program_without_process_rows_checks_the_waypoints_only():
     res = _check_clearance(_program(_at(1.0, 5), "approach"), qr_wp=_at(20.0, 2))
     assert res.ok and res.summary["clearance"].checked == 2
     assert "of 0 process samples (k = 1)" in res.summary["clearance"].note
+    # nothing checked at all: the summary's least clearance is the influence distance, not ∞
+    res = _check_clearance(_program(_at(1.0, 5), "approach"))
+    assert res.ok and res.summary["clearance"].checked == 0
+    assert res.summary["clearance"].worst == pytest.approx(RHO * 1e3)
 
 
 def test_a_program_of_other_joints_checks_the_waypoints_only():
@@ -254,6 +271,9 @@ def test_a_program_within_its_limits_passes():
     assert res.ok, [str(v) for v in res.violations]
     s = res.summary
     assert s["position"].checked == q.size and s["position"].unit == "deg"
+    assert s["position"].limit == pytest.approx(0.0) and s["position"].note == "smallest joint margin"
+    assert all(s[k].unit == "" for k in ("velocity", "acceleration", "jerk"))
+    assert "rounding allowance" in s["velocity"].note and "ε_q = 5e-09 rad" in s["velocity"].note
     # smallest margin: J1 at 0.2 rad from its ±1 rad limit at most
     assert s["position"].worst == pytest.approx(math.degrees(1.0 - np.max(np.abs(q[:, 0]))), abs=1e-6)
     assert s["velocity"].checked == 199 * 2 and s["acceleration"].checked == 198 * 2
@@ -263,7 +283,7 @@ def test_a_program_within_its_limits_passes():
     assert s["acceleration"].worst == pytest.approx(2.7 / 20.0, abs=0.01)
     assert s["jerk"].checked == (47 + 47) * 2 and s["jerk"].limit == pytest.approx(1 + 1e-3)
     assert s["jerk"].worst == pytest.approx(8.1 / 200.0, abs=0.01)
-    assert "ruckig" in s["jerk"].note
+    assert s["jerk"].note == "jerk over approach/retract (ruckig) only"
 
 
 def test_a_row_past_a_joint_limit_is_named():
@@ -276,6 +296,8 @@ def test_a_row_past_a_joint_limit_is_named():
     pos = res.by_kind("position")
     assert [(v.where, v.sample, v.line) for v in pos] == [("J2", 40, prog.lines[40]), ("J1", 60, prog.lines[60])]
     assert pos[0].value == pytest.approx(2.01) and pos[0].limit == pytest.approx(2.0) and pos[0].unit == "rad"
+    assert all(v.file == "program.csv" for v in res.violations)
+    assert "J2 position value 2.01 rad beyond 2 rad" in pos[0].message and "row" not in pos[0].message
     assert res.summary["position"].violations == 2
     assert res.summary["position"].worst == pytest.approx(math.degrees(-0.02), abs=1e-6)
 
@@ -283,6 +305,40 @@ def test_a_row_past_a_joint_limit_is_named():
 def test_a_single_row_past_its_limit_is_refused():
     res = _check_limits(_program([[1.5, 0.0]]))
     assert _kinds(res) == {"position"} and res.summary["velocity"].checked == 0
+    assert res.summary["velocity"].worst == 0.0 and res.summary["acceleration"].worst == 0.0
+
+
+def test_two_rows_too_far_apart_are_refused_on_velocity():
+    """One finite difference: its ratio is the summary's."""
+    res = _check_limits(_program(_ramp(1.01, 2)))
+    assert _kinds(res) == {"velocity"} and res.summary["velocity"].worst == pytest.approx(1.01, rel=1e-4)
+
+
+def test_a_one_joint_program_is_checked_too():
+    """A single axis, two rows: one finite difference, beyond v_max."""
+    from trajgen.jobfiles.reader import Program
+
+    setup = _limits_setup()
+    r = setup.robot
+    r.n, r.joint_names, r.lower, r.upper = 1, ["J1"], r.lower[:1], r.upper[:1]
+    r.velocity, r.acceleration, r.jerk = V[:1], A[:1], J[:1]
+    prog = Program(np.arange(2) / RATE, _ramp(1.01, 2)[:, :1], ["J1"], np.array(["process"] * 2), [4, 5], RATE)
+    res = _result()
+    limits.check(setup, prog, res)
+    assert {v.kind for v in res.violations} == {"velocity"}
+    assert res.summary["velocity"].worst == pytest.approx(1.01, rel=1e-4)
+
+
+def test_a_program_at_its_limits_printed_with_8_decimals_passes():
+    """program.csv's rounding (ε_q = 0.5e-8 rad) makes the finite differences of a program at
+    its limit (+ the relative allowance) exceed it by up to 2ε_q/Δt (velocity) and 8ε_q/Δt³
+    (jerk): allowed."""
+    q = _ramp(1.0 + 1e-4, 200)
+    q[100, 0] -= 0.45e-8  # printed 0.45e-8 low, the next row 0.45e-8 high: Δq/Δt 2.25e-6 rad/s over
+    q[101, 0] += 0.45e-8
+    assert _check_limits(_program(q)).ok
+    q = np.round(_cubic(100.1, 21), 8)
+    assert _check_limits(_program(q, "retract"), acceleration=[100.0, 200.0]).ok
 
 
 def test_velocity_beyond_the_allowance_is_refused_and_within_it_passes():
@@ -326,10 +382,12 @@ def test_jerk_is_checked_over_the_approach_and_retract_only():
         res = _check_limits(_program(q, phase), acceleration=[100.0, 200.0])
         assert _kinds(res) == {"jerk"}, phase
         assert res.by_kind("jerk")[0].unit == "rad/s³" and "rows 0–3" in res.by_kind("jerk")[0].message
-        # (|d³q| − the rounding allowance ε_q·Σ|w| ≈ 0.6 rad/s³) / j_max
-        assert 1.0 < res.summary["jerk"].worst < 1.01
+        # (|d³q| − the rounding allowance 1e-6 + ε_q·Σ|w| = 0.625 rad/s³) / j_max
+        assert res.summary["jerk"].worst == pytest.approx((101.0 - 0.625) / 100.0, abs=1e-3)
+        assert res.by_kind("jerk")[0].where == "J1" and res.by_kind("jerk")[0].file == "program.csv"
     assert _check_limits(_program(q, "process"), acceleration=[100.0, 200.0]).ok
-    assert _check_limits(_program(_cubic(100.05, 21), "retract"), acceleration=[100.0, 200.0]).ok
+    # within j_max·(1 + 1e-3) once the rounding allowance is taken off: allowed
+    assert _check_limits(_program(_cubic(100.6, 21), "retract"), acceleration=[100.0, 200.0]).ok
 
 
 def test_a_jerk_violation_names_its_own_row():
@@ -369,6 +427,17 @@ def test_each_phase_is_its_own_jerk_stretch():
     assert res.summary["jerk"].checked == (7 + 7) * 2
     res = _check_limits(_program(q, ["approach"] * 10 + ["process"] * 2 + ["approach"] * 8))
     assert res.summary["jerk"].checked == (7 + 5) * 2
+    res = _check_limits(_program(q, ["approach"] * 3 + ["process"] * 17))
+    assert res.summary["jerk"].checked == 0  # three rows: no third difference
+
+
+def test_a_short_stretch_does_not_end_the_jerk_check():
+    """An approach too short for a third difference, then a retract beyond j_max: refused."""
+    q = np.zeros((44, 2))
+    q[23:] = _cubic(150.0, 21)
+    prog = _program(q, ["approach"] * 3 + ["process"] * 20 + ["retract"] * 21)
+    res = _check_limits(prog, acceleration=[100.0, 200.0])
+    assert _kinds(res) == {"jerk"}
 
 
 def test_times_that_do_not_increase_skip_the_limits():
