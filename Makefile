@@ -32,8 +32,8 @@ lint: $(STAMP)
 # mutants/ is mutmut's working folder, bench/results/mutation.json the figures and the survivors
 mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,mutation]'
-	$(BIN)/mutmut run --max-children $(or $(JOBS),2)
-	$(BIN)/python bench/mutation_report.py
+	start=$$(date +%s); $(BIN)/mutmut run --max-children $(or $(JOBS),2) && \
+	  $(BIN)/python bench/mutation_report.py --wall-s $$(( $$(date +%s) - start ))
 
 samples: $(STAMP)
 	$(BIN)/python scripts/make_cad_samples.py
