@@ -147,7 +147,7 @@ def test_no_transfer_found_is_a_collision_failure_and_no_program(post_job, tmp_p
     program (a program that would crash is not written)."""
     import dataclasses
 
-    import trajgen.job as job_module
+    import trajgen.job.assembly as job_module
 
     @dataclasses.dataclass
     class NoBudget(TransferSettings):
@@ -169,7 +169,7 @@ def test_a_path_end_without_a_lift_off_pose_is_entered_by_the_direct_move(tmp_pa
     only in contact; issue 26's suite case 50 of seed 26, a Panda roughing loop), the approach and
     retract are the moves between home and the path itself, checked and planned like the others:
     the path that converged is not thrown away. Here every lift-off is made unreachable."""
-    import trajgen.job as job
+    import trajgen.job.assembly as job
     from trajgen.errors import NotConvergedError
     from trajgen.failures import Failure, FailureKind, Quantity
     from trajgen.verify import verify_job
