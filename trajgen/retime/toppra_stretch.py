@@ -217,17 +217,13 @@ def retime_process(
         order = np.argsort(np.concatenate([s_k, sb]), kind="stable")
         s_k = np.concatenate([s_k, sb])[order]
         X_k = np.vstack([X_k, np.column_stack([qb, sb])])[order]
-        j = np.searchsorted(s_k, sb)
-        dense = np.concatenate([sb, 0.5 * (s_k[j - 1] + sb), 0.5 * (sb + s_k[np.minimum(j + 1, len(s_k) - 1)])])
+        dense = _with_midpoints(s_k, sb)
     n_k = len(s_k)
     s_k, X_k = _refined_knots(s_k, X_k, list(refine or []))
     if len(s_k) > n_k:  # the refined stretches: their knots and midpoints on the grid, as the between knots'
         # (TOPP-RA holds the limits at the grid points; between them the joints' acceleration follows the
         # spline's curvature, which the denser knots change faster than the uniform grid resolves)
-        fresh = np.setdiff1d(s_k, np.concatenate([s_wp, dense]))
-        j = np.searchsorted(s_k, fresh)
-        dense = np.concatenate([dense, fresh, 0.5 * (s_k[j - 1] + fresh),
-                                0.5 * (fresh + s_k[np.minimum(j + 1, len(s_k) - 1)])])
+        dense = np.concatenate([dense, _with_midpoints(s_k, np.setdiff1d(s_k, np.concatenate([s_wp, dense])))])
     if lower is not None and upper is not None:
         s_k, X_k = _knots_inside_limits(s_k, X_k, np.asarray(lower, float), np.asarray(upper, float))
     path = toppra.SplineInterpolator(s_k, X_k)
@@ -316,6 +312,13 @@ def retime_process(
         f"retiming failed after {max_attempts} attempts: {last_violation}",
         [Failure(FailureKind.TIMING, 0, 0.0, last_ratio, 1.0 if last_ratio else 0.0, Quantity.NUMBER, last_violation)],
     )
+
+
+def _with_midpoints(s_k: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Grid points for knots ``pts`` of the spline's knots ``s_k``: each, and the midpoints to its
+    neighbouring knots (between them the joints' acceleration follows the spline's curvature)."""
+    j = np.searchsorted(s_k, pts)
+    return np.concatenate([pts, 0.5 * (s_k[j - 1] + pts), 0.5 * (pts + s_k[np.minimum(j + 1, len(s_k) - 1)])])
 
 
 def _ordinal(k: int) -> str:
