@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from bundled_jobs import BUNDLED  # noqa: E402
+from bundled_jobs import BUNDLED, SAMPLES  # noqa: E402
 
 from trajgen.diagnosis import precheck  # noqa: E402
 from trajgen.fileio import atomic_write_text  # noqa: E402
@@ -97,14 +97,15 @@ def main() -> None:
         }
         within = {}
         for cname, pname, tool in BUNDLED.values():
-            setup = build_setup(JobRequest(CELLS / cname, ROOT / "cad_samples" / pname, tmp / "x", tool=tool))
+            sample = SAMPLES / pname
+            setup = build_setup(JobRequest(CELLS / cname, sample, tmp / "x", tool=tool))
             ts = []
             for _ in range(REPEATS):
                 t0 = time.perf_counter()
-                pre = precheck(setup, ROOT / "cad_samples" / pname)
+                pre = precheck(setup, sample)
                 ts.append(time.perf_counter() - t0)
             assert pre.reach.ok, (cname, pname)
-            key = f"{Path(cname).stem}/{Path(pname).name}{'/' + tool if tool else ''}"
+            key = f"{Path(cname).stem}/{sample.name}{'/' + tool if tool else ''}"
             within[key] = round(statistics.median(ts), 3)
         out["within_reach_precheck_s"] = within
         sys.path.insert(0, str(ROOT / "bench"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
@@ -12,6 +13,7 @@ CELLS = ROOT / "cells"
 SAMPLES = ROOT / "cad_samples"
 
 
+@functools.cache
 def bundled_jobs() -> dict[str, tuple[str, str, str | None]]:
     """The bundled jobs (``scripts/bundled_jobs.py``'s one list): name → (cell under cells/, path
     under cad_samples/, tool or None)."""
