@@ -46,7 +46,7 @@ def test_a_refined_stretch_keeps_the_sampled_limits():
     waypoints, 73 knots between them) whose program verify refused for a clearance lost between
     waypoints 319 and 326, so the job asked for shape-keeping knots there. The denser knots bend
     the spline faster than the uniform TOPP-RA grid resolved: every attempt's samples then broke
-    joint 5's acceleration limit and the job failed on a path that had converged. With the refined
+    the 6th joint's acceleration limit and the job failed on a path that had converged. With the refined
     knots on the grid the retiming passes, and every sample keeps every limit."""
     d = np.load(Path(__file__).parent / "data" / "retime" / "irb1600_roller_toe_refined.npz")
     timing = retime_process(

@@ -607,7 +607,8 @@ class NullSpaceIntegrator:
         many starts are integrated on, those that got farthest first (the first of equals): a
         diagnosis whose verdict is already known (the global stage's ``infeasible``) needs the
         metrics of one run along the whole path, not of every start (on case 22 of the robustness
-        suite's seed 27, a Panda whose disc no posture reaches along the loop, 12 s instead of 48).
+        suite's seed 27, a Panda whose disc no posture reaches along the loop, 18 s instead of 48 on
+        the shared 2-core machine).
         """
         t0 = time.perf_counter()
         steps0 = self.steps
